@@ -1,0 +1,5 @@
+"""``python -m bcgail``."""
+
+from bcgail.cli import main
+
+raise SystemExit(main())

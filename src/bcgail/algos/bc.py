@@ -1,0 +1,125 @@
+"""Behaviour cloning: the BC loss, the alpha-weighted BC term of the paper's method, and
+plain supervised BC with a train / validation split and early stopping."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from bcgail.nets.policy import ActorCritic
+
+
+def bc_loss(policy: ActorCritic, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """``-mean log pi(a_E | s_E)`` (the cross-entropy for a categorical policy)."""
+    logp, _ = policy.log_prob_entropy(obs, actions)
+    return -logp.mean()
+
+
+class BCTerm:
+    """The extra policy loss ``alpha * L_BC`` on a fresh expert minibatch per call.
+
+    ``obs`` must already be normalised with the agent's filter (not updated by them).
+    The unweighted losses are accumulated for logging; read them with :meth:`pop_mean`.
+    """
+
+    def __init__(self, obs: np.ndarray, actions: np.ndarray, alpha: float, batch_size: int,
+                 generator: torch.Generator) -> None:
+        self.obs = torch.as_tensor(obs, dtype=torch.float32)
+        self.actions = torch.as_tensor(actions)
+        self.alpha, self.batch_size, self.generator = alpha, batch_size, generator
+        self._sum = torch.zeros(())
+        self._count = 0
+
+    def __call__(self, policy: ActorCritic) -> torch.Tensor:
+        idx = torch.randint(len(self.obs), (self.batch_size,), generator=self.generator)
+        loss = bc_loss(policy, self.obs[idx], self.actions[idx])
+        self._sum += loss.detach()
+        self._count += 1
+        return self.alpha * loss
+
+    def pop_mean(self) -> float:
+        """Mean unweighted BC loss since the last call."""
+        mean = float(self._sum) / max(self._count, 1)
+        self._sum, self._count = torch.zeros(()), 0
+        return mean
+
+
+@dataclass
+class BCConfig:
+    """Supervised BC settings (method.md section 3)."""
+
+    epochs: int = 1000
+    batch_size: int = 128
+    lr: float = 3e-4
+    max_grad_norm: float = 0.5
+    patience: int = 10
+
+
+def split_train_val(n_episodes: int, lengths: np.ndarray, val_fraction: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Row indices of the training and validation parts.
+
+    Whole episodes go to one side (70 / 30 by default); with a single episode its rows
+    are split in time instead, first part for training.
+    """
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    if n_episodes == 1:
+        cut = max(1, int(round(lengths[0] * (1 - val_fraction))))
+        cut = min(cut, int(lengths[0]) - 1) if lengths[0] > 1 else cut
+        return np.arange(cut), np.arange(cut, int(lengths[0]))
+    n_val = min(n_episodes - 1, max(1, int(round(n_episodes * val_fraction))))
+    n_train = n_episodes - n_val
+
+    def rows(eps: range) -> np.ndarray:
+        return np.concatenate([np.arange(starts[i], starts[i] + lengths[i]) for i in eps])
+
+    return rows(range(n_train)), rows(range(n_train, n_episodes))
+
+
+def train_bc(policy: ActorCritic, obs: np.ndarray, actions: np.ndarray, train_rows: np.ndarray,
+             val_rows: np.ndarray, config: BCConfig, generator: torch.Generator,
+             on_epoch=None) -> list[dict[str, float]]:  # type: ignore[no-untyped-def]
+    """Supervised BC on normalised ``obs``; keeps the best-validation weights in ``policy``.
+
+    Stops after ``patience`` consecutive epochs whose validation loss rose, or after
+    ``epochs``. The learning rate decays linearly to 0 over ``epochs``. Returns one record
+    per epoch (``epoch``, ``train_loss``, ``val_loss``).
+    """
+    x = torch.as_tensor(obs, dtype=torch.float32)
+    y = torch.as_tensor(actions)
+    x_tr, y_tr, x_val, y_val = x[train_rows], y[train_rows], x[val_rows], y[val_rows]
+    opt = torch.optim.Adam(policy.parameters(), lr=config.lr)
+    best, best_state, prev, rises = float("inf"), copy.deepcopy(policy.state_dict()), None, 0
+    history: list[dict[str, float]] = []
+    for epoch in range(config.epochs):
+        for group in opt.param_groups:
+            group["lr"] = config.lr * (1 - epoch / config.epochs)
+        perm = torch.randperm(len(x_tr), generator=generator)
+        total, batches = torch.zeros(()), 0
+        for start in range(0, len(x_tr), config.batch_size):
+            idx = perm[start:start + config.batch_size]
+            loss = bc_loss(policy, x_tr[idx], y_tr[idx])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            nn.utils.clip_grad_norm_(policy.parameters(), config.max_grad_norm)
+            opt.step()
+            total += loss.detach()
+            batches += 1
+        with torch.no_grad():
+            val = float(bc_loss(policy, x_val, y_val))
+        record = {"epoch": epoch, "train_loss": float(total) / batches, "val_loss": val}
+        history.append(record)
+        if on_epoch is not None:
+            on_epoch(record)
+        if val < best:
+            best, best_state = val, copy.deepcopy(policy.state_dict())
+        rises = rises + 1 if prev is not None and val > prev else 0
+        prev = val
+        if rises >= config.patience:
+            break
+    policy.load_state_dict(best_state)
+    return history

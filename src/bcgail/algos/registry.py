@@ -1,0 +1,40 @@
+"""The methods ``--algo`` names, each a composition of the shared loop's two seams."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Method:
+    """How a method sets the loop's seams.
+
+    Attributes:
+        name: the ``--algo`` value.
+        reward: ``"env"`` (environment reward) or ``"gail"`` (discriminator reward).
+        bc_term: whether the policy loss carries the alpha-weighted BC term.
+        supervised: pure supervised BC, no environment interaction while learning.
+        needs_demos: whether expert demonstrations are required.
+        summary: one line for ``--help``.
+    """
+
+    name: str
+    reward: str
+    bc_term: bool
+    supervised: bool
+    needs_demos: bool
+    summary: str
+
+
+METHODS: dict[str, Method] = {m.name: m for m in (
+    Method("ppo", "env", False, False, False, "PPO on the environment reward (experts)"),
+    Method("bc", "none", False, True, True, "behaviour cloning, 70/30 split, early stopping"),
+    Method("gail", "gail", False, False, True, "GAIL: discriminator reward, PPO learner"),
+    Method("bc-gail", "gail", True, False, True,
+           "the paper's method: GAIL + BC term with alpha annealed from 1 to 0"),
+)}
+
+
+def get_method(name: str) -> Method:
+    """The method called ``name``; raises ``KeyError`` for unknown names."""
+    return METHODS[name]

@@ -1,0 +1,310 @@
+"""The ``bcgail`` command line. The only module that prints for people."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import fields
+from pathlib import Path
+from typing import Any, NoReturn
+
+from bcgail.algos.registry import METHODS
+from bcgail.config import PAPER_BUDGETS, TrainConfig
+from bcgail.errors import UserError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports bad usage as one ``error:`` line and exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"error: {message}; see `{self.prog} --help`\n")
+        raise SystemExit(2)
+
+
+def _int(text: str) -> int:
+    try:
+        return int(float(text)) if "e" in text.lower() else int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def _add_learner_options(p: argparse.ArgumentParser) -> None:
+    d = TrainConfig()
+    g = p.add_argument_group("learner (PPO; defaults are the paper's MuJoCo settings)")
+    g.add_argument("--n-envs", type=_int, default=d.n_envs, help="parallel envs (%(default)s)")
+    g.add_argument("--n-steps", type=_int, default=d.n_steps,
+                   help="steps per env per iteration (%(default)s)")
+    g.add_argument("--epochs", type=_int, default=d.epochs, help="PPO epochs (%(default)s)")
+    g.add_argument("--minibatches", type=_int, default=d.minibatches,
+                   help="PPO minibatches per epoch (%(default)s)")
+    g.add_argument("--lr", type=_float, default=d.lr,
+                   help="Adam learning rate, decayed linearly to 0 (%(default)s)")
+    g.add_argument("--entropy-coef", type=_float, default=d.entropy_coef,
+                   help="entropy bonus (%(default)s)")
+    g.add_argument("--shared-trunk", action="store_true",
+                   help="one trunk for actor and critic instead of two separate nets")
+    g.add_argument("--eval-episodes", type=_int, default=d.eval_episodes,
+                   help="episodes of the final evaluation (%(default)s)")
+    g.add_argument("--eval-deterministic", action="store_true",
+                   help="evaluate with mean actions (default: sampled, as in the paper)")
+    g.add_argument("--no-tensorboard", action="store_true", help="skip TensorBoard events")
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full ``bcgail`` argument parser."""
+    parser = _Parser(prog="bcgail", description=(
+        "Sample-efficient imitation learning: GAIL augmented with an annealed BC term "
+        "(Jena, Liu, Sycara, CoRL 2020), its baselines, experts and demonstrations."))
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    expert = sub.add_parser("expert", help="train experts").add_subparsers(
+        dest="action", required=True, parser_class=_Parser)
+    et = expert.add_parser("train", help="train a PPO expert on the environment reward")
+    et.add_argument("--env", required=True, help="gymnasium id, e.g. Hopper-v5")
+    et.add_argument("--steps", type=_int, required=True, help="environment steps")
+    et.add_argument("--seed", type=_int, default=0, help="random seed (%(default)s)")
+    et.add_argument("--out", required=True, help="new directory for the expert")
+    _add_learner_options(et)
+
+    demos = sub.add_parser("demos", help="make and inspect demonstrations").add_subparsers(
+        dest="action", required=True, parser_class=_Parser)
+    dc = demos.add_parser("collect", help="roll an expert out into a demonstrations file")
+    dc.add_argument("--expert", required=True, help="directory of `bcgail expert train`")
+    dc.add_argument("--env", required=True, help="gymnasium id the expert acts in")
+    dc.add_argument("--episodes", type=_int, required=True, help="whole episodes to record")
+    dc.add_argument("--out", required=True, help="new .npz file")
+    dc.add_argument("--seed", type=_int, default=0, help="seed of the first episode (%(default)s)")
+    dc.add_argument("--stochastic", action="store_true",
+                    help="sample actions instead of taking the mean")
+    dc.add_argument("--random-episodes", type=_int, default=20,
+                    help="episodes of a random policy for the score's lower anchor (%(default)s)")
+    di = demos.add_parser("info", help="print what a demonstrations file holds")
+    di.add_argument("file", help="a .npz demonstrations file")
+    di.add_argument("--json", action="store_true", help="print JSON")
+
+    tr = sub.add_parser("train", help="train a policy from demonstrations", description=(
+        "Methods: " + "; ".join(f"{m.name}: {m.summary}" for m in METHODS.values())))
+    d = TrainConfig()
+    tr.add_argument("--algo", default=d.algo, help=f"one of {', '.join(METHODS)} (%(default)s)")
+    tr.add_argument("--env", default=d.env, help="gymnasium id (%(default)s)")
+    tr.add_argument("--demos", default=None,
+                    help="demonstrations .npz (default: the file shipped for --env)")
+    tr.add_argument("--n-demos", type=_int, default=d.n_demos,
+                    help="expert episodes to use, the file's first K (%(default)s)")
+    tr.add_argument("--steps", type=_int, default=None,
+                    help="environment steps (default: the paper's budget for --env, else 1M)")
+    tr.add_argument("--seed", type=_int, default=d.seed, help="random seed (%(default)s)")
+    tr.add_argument("--out", default=None,
+                    help="new directory for the run (default runs/ALGO-ENV-seedS)")
+    g = tr.add_argument_group("BC term (bc-gail)")
+    g.add_argument("--half-life", type=_float, default=None,
+                   help="iterations for alpha to halve (10)")
+    g.add_argument("--half-life-steps", type=_int, default=None,
+                   help="the half-life in environment steps instead of iterations")
+    g.add_argument("--alpha", type=_float, default=None,
+                   help="a constant alpha in [0, 1], never decayed (ablation)")
+    g = tr.add_argument_group("discriminator (gail, bc-gail)")
+    g.add_argument("--disc-warmup-iterations", type=_int, default=d.disc_warmup_iterations,
+                   help="iterations with the warm-up number of epochs (%(default)s)")
+    g.add_argument("--disc-warmup-epochs", type=_int, default=d.disc_warmup_epochs,
+                   help="discriminator epochs per warm-up iteration (%(default)s)")
+    g.add_argument("--disc-epochs", type=_int, default=d.disc_epochs,
+                   help="discriminator epochs per iteration afterwards (%(default)s)")
+    g = tr.add_argument_group("supervised BC (bc)")
+    g.add_argument("--bc-epochs", type=_int, default=d.bc_epochs,
+                   help="maximum epochs (%(default)s)")
+    _add_learner_options(tr)
+
+    ev = sub.add_parser("eval", help="evaluate a trained run")
+    ev.add_argument("--run", required=True, help="directory of `bcgail train`")
+    ev.add_argument("--episodes", type=_int, default=20, help="episodes (%(default)s)")
+    ev.add_argument("--seed", type=_int, default=10_000, help="seed of the first episode")
+    ev.add_argument("--deterministic", action="store_true", help="mean actions")
+    ev.add_argument("--demos", default=None,
+                    help="demos whose anchors give the normalised score (default: the run's)")
+    return parser
+
+
+def _config_from_args(args: argparse.Namespace, algo: str) -> TrainConfig:
+    names = {f.name for f in fields(TrainConfig)}
+    values = {k: v for k, v in vars(args).items() if k in names and v is not None}
+    values["algo"] = algo
+    if values.get("half_life_steps") is not None and "half_life" not in values:
+        values["half_life"] = None
+    if "steps" not in values:
+        values["steps"] = PAPER_BUDGETS.get(values.get("env", TrainConfig.env), 1_000_000)
+    return TrainConfig(**values)
+
+
+class _Progress:
+    """A tqdm bar over environment steps (or BC epochs) with the run's headline numbers."""
+
+    def __init__(self, total: int, unit: str, quiet: bool) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, unit=unit, disable=quiet, file=sys.stderr,
+                        dynamic_ncols=True, mininterval=0.5, unit_scale=True)
+        self.done = 0
+        self.last_return: float | None = None
+
+    def __call__(self, row: dict[str, Any]) -> None:
+        if "val_loss" in row:
+            self.bar.update(1)
+            self.bar.set_postfix(train=f"{row['bc_loss']:.3f}", val=f"{row['val_loss']:.3f}")
+            return
+        self.bar.update(int(row["env_steps"]) - self.done)
+        self.done = int(row["env_steps"])
+        if row.get("episode_return") is not None:
+            self.last_return = row["episode_return"]
+        post = {"sps": f"{row['steps_per_s']:.0f}", "alpha": f"{row['alpha']:.3f}"}
+        if self.last_return is not None:
+            post["return"] = f"{self.last_return:.1f}"
+        if row.get("disc_acc_expert") is not None:
+            post["D_acc"] = f"{(row['disc_acc_expert'] + row['disc_acc_policy']) / 2:.2f}"
+        self.bar.set_postfix(post)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _print_final(final: dict[str, Any], out: Path) -> None:
+    line = (f"eval over {final['episodes']} episodes: return {final['return_mean']:.1f} "
+            f"+- {final['return_std']:.1f}")
+    if "normalized_score" in final:
+        line += (f"; expert-normalised score {final['normalized_score']:.3f} (expert "
+                 f"{final['expert_return']:.1f}, random {final['random_return']:.1f})")
+    print(line)
+    if final.get("steps_per_s"):
+        print(f"{final['env_steps']} env steps in {final['train_time_s']:.0f} s "
+              f"({final['steps_per_s']:.0f} steps/s); results in {out}")
+    else:
+        print(f"trained in {final['train_time_s']:.0f} s; results in {out}")
+
+
+def cmd_train(args: argparse.Namespace, algo: str) -> int:
+    """``bcgail train`` and ``bcgail expert train``."""
+    from bcgail import training
+
+    config = _config_from_args(args, algo)
+    out = Path(args.out or f"runs/{algo}-{config.env}-seed{config.seed}")
+    prep = training.prepare(config, out)
+    if prep.method.supervised:
+        progress = _Progress(prep.config.bc_epochs, "epoch", args.quiet)
+    else:
+        progress = _Progress(prep.config.iterations * prep.config.batch_size, "step", args.quiet)
+    try:
+        final = training.run(prep, progress, tensorboard=not args.no_tensorboard)
+    finally:
+        progress.close()
+    _print_final(final, out)
+    return 0
+
+
+def cmd_demos_collect(args: argparse.Namespace) -> int:
+    """``bcgail demos collect``."""
+    from bcgail.data.demonstrations import save_demos
+    from bcgail.envs import check_env_id
+    from bcgail.experts.collect import collect_demos, load_expert
+
+    check_env_id(args.env)
+    out = Path(args.out)
+    if out.exists():
+        raise UserError(f"--out {out} already exists; pass a new file name or delete it")
+    if args.episodes < 1 or args.random_episodes < 1:
+        raise UserError("--episodes and --random-episodes must be positive")
+    agent, config = load_expert(args.expert)
+    if config.get("env") not in (None, args.env):
+        raise UserError(f"the expert was trained on {config['env']}, not {args.env}; "
+                        f"pass --env {config['env']}")
+    demos = collect_demos(agent, args.env, args.episodes, args.seed, not args.stochastic,
+                          args.random_episodes, {"expert": str(args.expert)})
+    save_demos(demos, out)
+    s = demos.summary()
+    print(f"wrote {out}: {s['episodes']} episodes, {s['transitions']} transitions, return "
+          f"{s['return']['mean']:.1f} +- {s['return']['std']:.1f} (random "
+          f"{s['random_return']['mean']:.1f})")
+    return 0
+
+
+def cmd_demos_info(args: argparse.Namespace) -> int:
+    """``bcgail demos info``."""
+    from bcgail.data.demonstrations import load_demos
+
+    s = load_demos(args.file).summary()
+    if args.json:
+        print(json.dumps(s, indent=2))
+        return 0
+    print(f"file:          {args.file}")
+    print(f"env:           {s['env_id']}")
+    print(f"episodes:      {s['episodes']} ({s['terminated_episodes']} terminated, "
+          f"{s['episodes'] - s['terminated_episodes']} truncated)")
+    print(f"transitions:   {s['transitions']} (length mean {s['episode_length']['mean']:.1f}, "
+          f"min {s['episode_length']['min']}, max {s['episode_length']['max']})")
+    print(f"observations:  {s['observation_shape']}")
+    print(f"actions:       {s['action']}")
+    r = s["return"]
+    print(f"return:        {r['mean']:.2f} +- {r['std']:.2f} (min {r['min']:.2f}, "
+          f"max {r['max']:.2f})")
+    for key in ("expert_return", "random_return"):
+        if s[key]:
+            print(f"{key + ':':<15}{s[key]['mean']:.2f} +- {s[key]['std']:.2f} over "
+                  f"{s[key]['episodes']} episodes")
+    print(f"source:        {json.dumps(s['source'])}")
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    """``bcgail eval``."""
+    from bcgail.data.demonstrations import load_demos
+    from bcgail.evaluation import evaluate
+    from bcgail.experts.collect import load_expert
+    from bcgail.training import final_record
+
+    if args.episodes < 1:
+        raise UserError(f"--episodes must be positive, got {args.episodes}")
+    agent, config = load_expert(args.run)
+    demos_path = args.demos or config.get("demos")
+    demos = load_demos(demos_path) if demos_path else None
+    result = evaluate(agent, config["env"], args.episodes, args.seed, args.deterministic)
+    final = final_record(result, demos, args.deterministic)
+    line = f"{config['env']} {config.get('algo')}: return {final['return_mean']:.1f} +- " \
+           f"{final['return_std']:.1f} over {args.episodes} episodes"
+    if "normalized_score" in final:
+        line += f"; expert-normalised score {final['normalized_score']:.3f}"
+    print(line)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "expert":
+            return cmd_train(args, "ppo")
+        if args.command == "demos":
+            return cmd_demos_collect(args) if args.action == "collect" else cmd_demos_info(args)
+        if args.command == "train":
+            return cmd_train(args, args.algo)
+        if args.command == "eval":
+            return cmd_eval(args)
+    except UserError as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        return 130
+    raise AssertionError(args.command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,119 @@
+"""The resolved configuration of one training run, saved as ``config.json`` in the run."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from bcgail.errors import UserError
+
+# The authors' step budgets per task (method.md section 5); other envs default to 1M.
+PAPER_BUDGETS = {"Hopper-v5": 1_000_000, "Reacher-v5": 2_000_000, "Ant-v5": 3_000_000,
+                 "HalfCheetah-v5": 3_000_000, "Walker2d-v5": 3_000_000}
+
+
+@dataclass
+class TrainConfig:
+    """Every setting of a run. Defaults are the paper's MuJoCo settings (method.md)."""
+
+    algo: str = "bc-gail"
+    env: str = "Hopper-v5"
+    demos: str | None = None
+    n_demos: int = 4
+    steps: int = 1_000_000
+    seed: int = 0
+    # learner (PPO)
+    n_envs: int = 8
+    n_steps: int = 2048
+    epochs: int = 10
+    minibatches: int = 32
+    lr: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip: float = 0.2
+    value_coef: float = 0.5
+    entropy_coef: float = 0.0
+    max_grad_norm: float = 0.5
+    shared_trunk: bool = False
+    normalize_reward: bool = True
+    # observation filter: frozen from this iteration on (None: never frozen)
+    freeze_obs_norm_at: int | None = 10
+    # BC term and its schedule
+    half_life: float | None = 10.0
+    half_life_steps: int | None = None
+    alpha: float | None = None
+    bc_batch: int = 128
+    # discriminator
+    disc_hidden: int = 100
+    disc_lr: float = 1e-3
+    disc_batch: int = 128
+    grad_penalty: float = 10.0
+    disc_warmup_iterations: int = 10
+    disc_warmup_epochs: int = 100
+    disc_epochs: int = 5
+    # supervised BC (algo bc)
+    bc_epochs: int = 1000
+    bc_lr: float = 3e-4
+    bc_patience: int = 10
+    bc_val_fraction: float = 0.3
+    # evaluation
+    eval_episodes: int = 20
+    eval_deterministic: bool = False
+
+    @property
+    def batch_size(self) -> int:
+        """Transitions per iteration."""
+        return self.n_envs * self.n_steps
+
+    @property
+    def iterations(self) -> int:
+        """Iterations needed to take at least ``steps`` environment steps."""
+        return max(1, math.ceil(self.steps / self.batch_size))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values, for JSON."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """Build from :meth:`to_dict` output, refusing unknown keys."""
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise UserError(f"unknown config keys {unknown}; remove them")
+        return cls(**data)
+
+    def validate(self) -> None:
+        """Raise :class:`UserError` for any out-of-range value."""
+        positive = ["n_demos", "steps", "n_envs", "n_steps", "epochs", "minibatches",
+                    "bc_batch", "disc_hidden", "disc_batch", "disc_epochs", "bc_epochs",
+                    "bc_patience", "eval_episodes", "disc_warmup_epochs"]
+        for name in positive:
+            value = getattr(self, name)
+            if value <= 0:
+                raise UserError(f"--{name.replace('_', '-')} must be positive, got {value}")
+        for name in ("lr", "disc_lr", "bc_lr", "clip", "max_grad_norm"):
+            value = getattr(self, name)
+            if not value > 0 or not math.isfinite(value):
+                raise UserError(f"--{name.replace('_', '-')} must be a positive number, got {value}")
+        for name in ("gamma", "gae_lambda"):
+            value = getattr(self, name)
+            if not 0 <= value <= 1:
+                raise UserError(f"--{name.replace('_', '-')} must lie in [0, 1], got {value}")
+        if self.seed < 0:
+            raise UserError(f"--seed must be non-negative, got {self.seed}")
+        if self.alpha is not None and not 0 <= self.alpha <= 1:
+            raise UserError(f"--alpha must lie in [0, 1], got {self.alpha}")
+        if self.half_life is not None and not self.half_life > 0:
+            raise UserError(f"--half-life must be positive, got {self.half_life}")
+        if self.half_life_steps is not None and self.half_life_steps <= 0:
+            raise UserError(f"--half-life-steps must be positive, got {self.half_life_steps}")
+        if not 0 < self.bc_val_fraction < 1:
+            raise UserError(f"--bc-val-fraction must lie in (0, 1), got {self.bc_val_fraction}")
+        if self.batch_size < self.minibatches:
+            raise UserError(f"--n-envs x --n-steps ({self.batch_size}) must be at least "
+                            f"--minibatches ({self.minibatches})")
+        for name in ("entropy_coef", "value_coef", "grad_penalty"):
+            if getattr(self, name) < 0:
+                raise UserError(f"--{name.replace('_', '-')} must be non-negative")

@@ -1,0 +1,229 @@
+"""The demonstrations file: a plain ``.npz`` of arrays plus a JSON metadata string.
+
+Keys (``T`` transitions, ``E`` episodes):
+
+- ``observations``: float32 ``(T, *obs_shape)``, the state each action was taken in;
+- ``actions``: float32 ``(T, act_dim)`` for Box actions (as executed, i.e. clipped to the
+  bounds), int64 ``(T,)`` for Discrete ones;
+- ``episode_lengths``: int64 ``(E,)``, each >= 1, summing to ``T``; episode ``i`` is the
+  slice after the first ``sum(lengths[:i])`` rows;
+- ``episode_returns``: float64 ``(E,)``, the environment return of each episode;
+- ``episode_terminated``: bool ``(E,)``, True if the episode ended by termination rather
+  than by the time limit;
+- ``metadata``: a 0-d unicode array holding JSON with ``format`` ("bcgail.demos"),
+  ``version`` (1), ``env_id``, ``observation_space`` / ``action_space`` (``{"type": "Box",
+  "shape": [...]}`` or ``{"type": "Discrete", "n": k}``), ``source`` (how it was made),
+  and optionally ``expert_return`` / ``random_return`` (``{"mean", "std", "episodes"}``),
+  the anchors of the expert-normalised score.
+
+Files are read with ``allow_pickle=False``: loading one can never run code.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from bcgail.atomic import write_atomic
+from bcgail.errors import UserError
+
+FORMAT = "bcgail.demos"
+VERSION = 1
+ARRAY_KEYS = ("observations", "actions", "episode_lengths", "episode_returns",
+              "episode_terminated")
+
+
+def describe_space(space: gym.Space) -> dict[str, Any]:
+    """A JSON description of a Box or Discrete space, as stored in the metadata."""
+    if isinstance(space, gym.spaces.Discrete):
+        return {"type": "Discrete", "n": int(space.n)}
+    if isinstance(space, gym.spaces.Box):
+        return {"type": "Box", "shape": list(space.shape)}
+    raise UserError(f"unsupported space {space}; demonstrations need Box or Discrete spaces")
+
+
+@dataclass
+class Demonstrations:
+    """Expert transitions grouped into whole episodes."""
+
+    observations: np.ndarray
+    actions: np.ndarray
+    episode_lengths: np.ndarray
+    episode_returns: np.ndarray
+    episode_terminated: np.ndarray
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_episodes(self) -> int:
+        """Number of episodes."""
+        return int(len(self.episode_lengths))
+
+    @property
+    def starts(self) -> np.ndarray:
+        """Index of each episode's first row."""
+        return np.concatenate([[0], np.cumsum(self.episode_lengths)[:-1]]).astype(np.int64)
+
+    @property
+    def discrete(self) -> bool:
+        """Whether the actions are discrete."""
+        return self.metadata.get("action_space", {}).get("type") == "Discrete"
+
+    def episodes(self, indices: list[int] | np.ndarray) -> Demonstrations:
+        """A new :class:`Demonstrations` with only the episodes ``indices``, in that order."""
+        starts, lengths = self.starts, self.episode_lengths
+        rows = np.concatenate([np.arange(starts[i], starts[i] + lengths[i]) for i in indices]
+                              ) if len(indices) else np.zeros(0, np.int64)
+        idx = np.asarray(indices, dtype=np.int64)
+        return Demonstrations(self.observations[rows], self.actions[rows],
+                              self.episode_lengths[idx], self.episode_returns[idx],
+                              self.episode_terminated[idx], dict(self.metadata))
+
+    def first(self, n: int) -> Demonstrations:
+        """The first ``n`` episodes; :class:`UserError` if the file holds fewer."""
+        if n < 1:
+            raise UserError(f"--n-demos must be at least 1, got {n}")
+        if n > self.n_episodes:
+            raise UserError(
+                f"asked for {n} demonstration episodes but the file holds only "
+                f"{self.n_episodes}; lower --n-demos or collect more episodes")
+        return self.episodes(list(range(n)))
+
+    def summary(self) -> dict[str, Any]:
+        """What the file holds, as plain values (for ``bcgail demos info``)."""
+        r = self.episode_returns
+        return {
+            "env_id": self.metadata.get("env_id"),
+            "episodes": self.n_episodes,
+            "transitions": int(len(self.observations)),
+            "observation_shape": list(self.observations.shape[1:]),
+            "action": self.metadata.get("action_space"),
+            "episode_length": {"mean": float(self.episode_lengths.mean()),
+                               "min": int(self.episode_lengths.min()),
+                               "max": int(self.episode_lengths.max())},
+            "return": {"mean": float(r.mean()), "std": float(r.std()),
+                       "min": float(r.min()), "max": float(r.max())},
+            "terminated_episodes": int(self.episode_terminated.sum()),
+            "expert_return": self.metadata.get("expert_return"),
+            "random_return": self.metadata.get("random_return"),
+            "source": self.metadata.get("source"),
+        }
+
+
+def validate(demos: Demonstrations, where: str = "demonstrations") -> None:
+    """Raise :class:`UserError` unless every array and the metadata are consistent."""
+    def bad(msg: str) -> UserError:
+        return UserError(f"{where}: {msg}; re-create the file with `bcgail demos collect`")
+
+    obs, act, lengths = demos.observations, demos.actions, demos.episode_lengths
+    meta = demos.metadata
+    if meta.get("format") != FORMAT:
+        raise bad(f"metadata format is {meta.get('format')!r}, expected {FORMAT!r}")
+    if meta.get("version") != VERSION:
+        raise bad(f"format version {meta.get('version')!r} is not supported (expected {VERSION})")
+    if not isinstance(meta.get("env_id"), str):
+        raise bad("metadata has no env_id")
+    if obs.dtype != np.float32 or obs.ndim < 2:
+        raise bad(f"observations must be float32 with shape (T, ...), got {obs.dtype} {obs.shape}")
+    discrete = demos.discrete
+    if discrete:
+        if act.dtype != np.int64 or act.ndim != 1:
+            raise bad(f"discrete actions must be int64 with shape (T,), got {act.dtype} {act.shape}")
+    elif act.dtype != np.float32 or act.ndim != 2:
+        raise bad(f"actions must be float32 with shape (T, act_dim), got {act.dtype} {act.shape}")
+    if len(obs) != len(act):
+        raise bad(f"{len(obs)} observations but {len(act)} actions")
+    if len(obs) == 0:
+        raise bad("no transitions")
+    if lengths.dtype != np.int64 or lengths.ndim != 1 or len(lengths) == 0:
+        raise bad(f"episode_lengths must be a non-empty int64 vector, got {lengths.dtype} "
+                  f"{lengths.shape}")
+    if (lengths < 1).any() or int(lengths.sum()) != len(obs):
+        raise bad(f"episode_lengths (sum {int(lengths.sum())}, min {int(lengths.min())}) do "
+                  f"not split the {len(obs)} transitions into non-empty episodes")
+    for key, dtype in (("episode_returns", np.float64), ("episode_terminated", np.bool_)):
+        arr = getattr(demos, key)
+        if arr.dtype != dtype or arr.shape != lengths.shape:
+            raise bad(f"{key} must be {np.dtype(dtype).name} with shape {lengths.shape}, "
+                      f"got {arr.dtype} {arr.shape}")
+    for key in ("observations", "actions", "episode_returns"):
+        if not np.isfinite(getattr(demos, key)).all():
+            raise bad(f"{key} contains NaN or infinite values")
+    obs_space, act_space = meta.get("observation_space", {}), meta.get("action_space", {})
+    if obs_space.get("type") != "Box" or list(obs_space.get("shape", [])) != list(obs.shape[1:]):
+        raise bad(f"observation_space {obs_space} does not match observations {obs.shape[1:]}")
+    if discrete:
+        n = act_space.get("n")
+        if not isinstance(n, int) or act.min() < 0 or act.max() >= n:
+            raise bad(f"discrete actions outside [0, {n})")
+    elif act_space.get("type") != "Box" or list(act_space.get("shape", [])) != list(act.shape[1:]):
+        raise bad(f"action_space {act_space} does not match actions {act.shape[1:]}")
+
+
+def check_fits_env(demos: Demonstrations, env_id: str, observation_space: gym.Space,
+                   action_space: gym.Space) -> None:
+    """Raise :class:`UserError` unless the demonstrations were made for this environment."""
+    if demos.metadata["env_id"] != env_id:
+        raise UserError(f"the demonstrations are for {demos.metadata['env_id']}, not {env_id}; "
+                        f"pass --env {demos.metadata['env_id']} or demos made for {env_id}")
+    want_obs, want_act = describe_space(observation_space), describe_space(action_space)
+    if demos.metadata["observation_space"] != want_obs:
+        raise UserError(f"demonstration observations {demos.metadata['observation_space']} do "
+                        f"not fit {env_id}'s {want_obs}; use demos collected on {env_id}")
+    if demos.metadata["action_space"] != want_act:
+        raise UserError(f"demonstration actions {demos.metadata['action_space']} do not fit "
+                        f"{env_id}'s {want_act}; use demos collected on {env_id}")
+
+
+def save_demos(demos: Demonstrations, path: str | Path) -> None:
+    """Validate and write ``demos`` to ``path`` (atomically, compressed)."""
+    meta = {"format": FORMAT, "version": VERSION, **demos.metadata}
+    demos = Demonstrations(demos.observations, demos.actions, demos.episode_lengths,
+                           demos.episode_returns, demos.episode_terminated, meta)
+    validate(demos, str(path))
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **{k: getattr(demos, k) for k in ARRAY_KEYS},
+                                metadata=np.array(json.dumps(meta, sort_keys=True)))
+
+    write_atomic(path, write)
+
+
+def load_demos(path: str | Path) -> Demonstrations:
+    """Read and validate a demonstrations file; :class:`UserError` on anything wrong."""
+    path = Path(path)
+    if not path.exists():
+        raise UserError(f"demonstrations file {path} does not exist; check the path")
+    if not path.is_file():
+        raise UserError(f"{path} is not a file; pass a .npz demonstrations file")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            missing = [k for k in (*ARRAY_KEYS, "metadata") if k not in npz.files]
+            if missing:
+                raise UserError(f"{path}: missing keys {missing}; re-create the file with "
+                                "`bcgail demos collect`")
+            arrays = {k: npz[k] for k in ARRAY_KEYS}
+            meta_arr = npz["metadata"]
+    except UserError:
+        raise
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError, KeyError) as exc:
+        # ValueError covers object arrays refused by allow_pickle=False.
+        raise UserError(f"{path} is not a readable demonstrations .npz ({exc}); "
+                        "check the file or re-create it with `bcgail demos collect`") from None
+    if meta_arr.dtype.kind != "U" or meta_arr.shape != ():
+        raise UserError(f"{path}: metadata must be a JSON string; re-create the file")
+    try:
+        meta = json.loads(str(meta_arr))
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{path}: metadata is not valid JSON ({exc}); re-create the file") from None
+    if not isinstance(meta, dict):
+        raise UserError(f"{path}: metadata must be a JSON object; re-create the file")
+    demos = Demonstrations(**arrays, metadata=meta)
+    validate(demos, str(path))
+    return demos

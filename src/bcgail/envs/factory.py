@@ -1,0 +1,46 @@
+"""Making single and vectorised gymnasium environments by id."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+from bcgail.errors import UserError
+
+
+def check_env_id(env_id: str) -> None:
+    """Raise :class:`UserError` unless ``env_id`` is a registered gymnasium id."""
+    try:
+        gym.spec(env_id)
+    except gym.error.Error as exc:
+        raise UserError(
+            f"unknown environment {env_id!r} ({exc}); pass a registered gymnasium id "
+            "such as Hopper-v5") from None
+
+
+def make_env(env_id: str, seed: int | None = None) -> gym.Env:
+    """One environment; ``seed`` seeds its first reset and its action space."""
+    check_env_id(env_id)
+    try:
+        env = gym.make(env_id)
+    except (gym.error.Error, ImportError) as exc:
+        raise UserError(f"cannot make environment {env_id!r}: {exc}") from None
+    if seed is not None:
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+    return env
+
+
+def make_vec_env(env_id: str, n: int, seed: int) -> SyncVectorEnv:
+    """``n`` copies of ``env_id`` stepped in this process, reset in the same step.
+
+    Same-step auto-reset means a step that ends an episode returns the first observation
+    of the next one and puts the last one in ``info["final_obs"]``, which the rollout needs
+    to bootstrap the value at a time-limit truncation.
+    """
+    check_env_id(env_id)
+    envs = SyncVectorEnv([lambda: gym.make(env_id) for _ in range(n)],
+                         autoreset_mode=AutoresetMode.SAME_STEP)
+    envs.reset(seed=seed)
+    envs.action_space.seed(seed)
+    return envs

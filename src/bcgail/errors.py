@@ -1,0 +1,9 @@
+"""Errors the command line turns into one ``error: ...`` line."""
+
+
+class UserError(Exception):
+    """Bad input from the user: a wrong flag, file or value.
+
+    The message must say what is wrong and how to fix it; the command line prints it as
+    ``error: <message>`` and exits with status 2, without a traceback.
+    """

@@ -1,0 +1,1 @@
+"""Experts and rolling them out into demonstrations."""

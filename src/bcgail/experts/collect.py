@@ -1,0 +1,83 @@
+"""Rolling a trained agent out into a :class:`Demonstrations` file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bcgail.data.demonstrations import Demonstrations, describe_space
+from bcgail.envs import make_env
+from bcgail.errors import UserError
+from bcgail.evaluation import random_returns
+from bcgail.nets.agent import Agent
+
+
+def load_expert(expert_dir: str | Path) -> tuple[Agent, dict[str, Any]]:
+    """The agent and config of a run directory written by ``bcgail expert train``."""
+    expert_dir = Path(expert_dir)
+    if not expert_dir.is_dir():
+        raise UserError(f"--expert {expert_dir} is not a directory; pass the --out of "
+                        "`bcgail expert train`")
+    config_path = expert_dir / "config.json"
+    try:
+        config = json.loads(config_path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise UserError(f"cannot read {config_path} ({exc}); pass a directory written by "
+                        "`bcgail expert train`") from None
+    return Agent.load(expert_dir / "policy.pt"), config
+
+
+def collect_demos(agent: Agent, env_id: str, episodes: int, seed: int = 0,
+                  deterministic: bool = True, random_episodes: int = 20,
+                  source: dict[str, Any] | None = None) -> Demonstrations:
+    """Roll ``agent`` out for ``episodes`` whole episodes and record every transition.
+
+    Actions are stored as executed (clipped to the bounds). Deterministic (mean) actions
+    by default, the usual choice for demonstrations. The metadata carries the mean and
+    std return of these episodes (the expert anchor) and of ``random_episodes`` episodes of
+    a uniform-random policy (the random anchor).
+    """
+    if episodes < 1:
+        raise UserError(f"--episodes must be positive, got {episodes}")
+    env = make_env(env_id)
+    if agent.obs_shape != tuple(env.observation_space.shape):
+        raise UserError(f"the expert observes shape {agent.obs_shape} but {env_id} gives "
+                        f"{env.observation_space.shape}; pass the env the expert was trained on")
+    policy = agent.policy.snapshot()
+    discrete = policy.discrete
+    rng = np.random.default_rng(seed)
+    obs_rows, act_rows, lengths, returns, terminated = [], [], [], [], []
+    for k in range(episodes):
+        obs, _ = env.reset(seed=seed + k)
+        total, length, done, term = 0.0, 0, False, False
+        while not done:
+            action, _ = policy.act(agent.normalize_flat(obs[None]), rng, deterministic)
+            a = int(action[0]) if discrete else np.clip(
+                action[0], env.action_space.low, env.action_space.high).astype(np.float32)
+            obs_rows.append(np.asarray(obs, dtype=np.float32))
+            act_rows.append(a)
+            obs, reward, term, trunc, _ = env.step(a)
+            total += float(reward)
+            length += 1
+            done = term or trunc
+        lengths.append(length)
+        returns.append(total)
+        terminated.append(bool(term))
+    rand = random_returns(env_id, random_episodes)
+    meta = {
+        "env_id": env_id,
+        "observation_space": describe_space(env.observation_space),
+        "action_space": describe_space(env.action_space),
+        "source": {"kind": "bcgail-expert", "deterministic": deterministic, "seed": seed,
+                   **(source or {})},
+        "expert_return": {"mean": float(np.mean(returns)), "std": float(np.std(returns)),
+                          "episodes": episodes},
+        "random_return": {"mean": rand.mean, "std": rand.std, "episodes": random_episodes},
+    }
+    env.close()
+    actions = np.asarray(act_rows, dtype=np.int64 if discrete else np.float32)
+    return Demonstrations(np.stack(obs_rows), actions, np.asarray(lengths, np.int64),
+                          np.asarray(returns, np.float64), np.asarray(terminated, bool), meta)

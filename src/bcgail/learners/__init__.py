@@ -1,0 +1,1 @@
+"""On-policy learners and the one training loop they share."""

@@ -1,0 +1,135 @@
+"""The one on-policy loop every method shares.
+
+One iteration: rollout -> reward model update -> rewards (normalised) -> GAE ->
+learner update with ``(1 - alpha) * L_PG + alpha * L_BC`` -> filter update -> log.
+The reward model and the alpha schedule are the two seams; nothing here knows which
+method it runs.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from bcgail.algos.bc import BCTerm
+from bcgail.learners.base import PolicyBatch
+from bcgail.learners.gae import gae
+from bcgail.learners.rollout import Rollout, RolloutCollector
+from bcgail.nets.agent import Agent
+from bcgail.rewards.base import Pairs, RewardModel
+from bcgail.rewards.normalization import ReturnStdNormalizer
+from bcgail.schedules import AlphaSchedule
+
+
+@dataclass
+class LoopSettings:
+    """What the loop itself needs besides its components."""
+
+    iterations: int
+    n_steps: int
+    gamma: float
+    gae_lambda: float
+    normalize_reward: bool
+    freeze_obs_norm_at: int | None
+    bc_batch: int
+
+
+class OnPolicyLoop:
+    """Runs ``settings.iterations`` iterations of collect-and-learn.
+
+    Args:
+        envs: vectorised env with same-step auto-reset.
+        agent: policy and observation filter (trained in place).
+        learner: an object with ``update(batch, fraction_done, pg_weight, extra)``.
+        reward_model: where rewards come from (see :class:`RewardModel`).
+        schedule: alpha per iteration, or None for no BC term.
+        expert: expert (raw obs, actions) for the reward model and the BC term.
+        settings: loop settings.
+        rng, generator: NumPy and torch random sources.
+    """
+
+    def __init__(self, envs: gym.vector.VectorEnv, agent: Agent, learner: Any,
+                 reward_model: RewardModel, schedule: AlphaSchedule | None,
+                 expert: tuple[np.ndarray, np.ndarray] | None, settings: LoopSettings,
+                 rng: np.random.Generator, generator: torch.Generator) -> None:
+        self.envs, self.agent, self.learner = envs, agent, learner
+        self.reward_model, self.schedule, self.expert = reward_model, schedule, expert
+        self.settings, self.generator = settings, generator
+        self.collector = RolloutCollector(envs, agent.normalizer, settings.n_steps, rng)
+        self.return_norm = ReturnStdNormalizer(envs.num_envs, settings.gamma)
+        self.iteration = 0
+        self.env_steps = 0
+
+    def run(self, on_iteration: Callable[[dict[str, Any]], None] | None = None) -> None:
+        """Run the remaining iterations, calling ``on_iteration(row)`` after each."""
+        start = time.perf_counter()
+        while self.iteration < self.settings.iterations:
+            row = self.step()
+            row["wall_time"] = time.perf_counter() - start
+            if on_iteration is not None:
+                on_iteration(row)
+
+    def step(self) -> dict[str, Any]:
+        """One iteration; returns its metrics row."""
+        s, j, agent = self.settings, self.iteration, self.agent
+        t0 = time.perf_counter()
+        rollout = self.collector.collect(agent.policy.snapshot())
+        t1 = time.perf_counter()
+
+        n = rollout.size
+        policy_pairs = Pairs(rollout.obs.reshape(n, -1), rollout.env_actions.reshape(n, -1)
+                             if rollout.env_actions.ndim > 2 else rollout.env_actions.reshape(n))
+        expert_pairs = None
+        if self.expert is not None:
+            # Same filter as the agent's own states, and it is not updated by them.
+            expert_pairs = Pairs(agent.normalize_flat(self.expert[0]), self.expert[1])
+        row: dict[str, Any] = dict(self.reward_model.update(policy_pairs, expert_pairs, j))
+        rewards = self.reward_model.reward(policy_pairs, rollout.env_rewards.reshape(n))
+        rewards = rewards.reshape(rollout.env_rewards.shape)
+        row["reward_mean"] = float(rewards.mean())
+        if s.normalize_reward:
+            rewards = self.return_norm(rewards, rollout.terminated | rollout.truncated)
+        t2 = time.perf_counter()
+
+        adv, returns = gae(rewards, rollout.values, rollout.next_values, rollout.terminated,
+                           rollout.truncated, s.gamma, s.gae_lambda)
+        alpha = self.schedule(j, self.env_steps) if self.schedule is not None else 0.0
+        extra = None
+        if alpha > 0 and expert_pairs is not None:
+            extra = BCTerm(expert_pairs.obs, expert_pairs.actions, alpha, s.bc_batch,
+                           self.generator)
+        metrics = self.learner.update(self._batch(rollout, adv, returns),
+                                      fraction_done=j / s.iterations, pg_weight=1.0 - alpha,
+                                      extra=extra)
+        metrics.pop("extra_loss", None)
+        row.update(metrics)
+        row["bc_loss"] = extra.pop_mean() if extra is not None else None
+        t3 = time.perf_counter()
+
+        if s.freeze_obs_norm_at is None or j < s.freeze_obs_norm_at:
+            agent.normalizer.update(rollout.raw_obs)
+        self.iteration += 1
+        self.env_steps += n
+        row.update(iteration=j, env_steps=self.env_steps, alpha=alpha,
+                   episode_return=float(np.mean(rollout.episode_returns))
+                   if rollout.episode_returns else None,
+                   episodes=len(rollout.episode_returns),
+                   steps_per_s=n / (t3 - t0), time_collect=t1 - t0, time_reward=t2 - t1,
+                   time_update=t3 - t2)
+        return row
+
+    @staticmethod
+    def _batch(r: Rollout, adv: np.ndarray, returns: np.ndarray) -> PolicyBatch:
+        n = r.size
+        actions = r.actions.reshape(n, -1) if r.actions.ndim > 2 else r.actions.reshape(n)
+        return PolicyBatch(
+            obs=torch.from_numpy(r.obs.reshape(n, -1)), actions=torch.from_numpy(actions),
+            logp=torch.from_numpy(r.logp.reshape(n)), values=torch.from_numpy(r.values.reshape(n)),
+            advantages=torch.from_numpy(adv.reshape(n)),
+            returns=torch.from_numpy(returns.reshape(n)))

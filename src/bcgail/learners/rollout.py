@@ -1,0 +1,114 @@
+"""Collecting a fixed-length rollout from a vectorised environment."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+
+from bcgail.nets.normalizer import ObservationNormalizer
+from bcgail.nets.policy import NumpyPolicy
+
+
+@dataclass
+class Rollout:
+    """``(T, N, ...)`` arrays of one rollout; observations are already normalised.
+
+    ``actions`` are what the policy sampled (for the policy gradient); ``env_actions``
+    are what the environment executed after clipping to its bounds (for reward models,
+    which compare them with the expert's executed actions).
+    """
+
+    obs: np.ndarray
+    raw_obs: np.ndarray
+    actions: np.ndarray
+    env_actions: np.ndarray
+    logp: np.ndarray
+    values: np.ndarray
+    next_values: np.ndarray
+    env_rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    episode_returns: list[float] = field(default_factory=list)
+    episode_lengths: list[int] = field(default_factory=list)
+
+    @property
+    def size(self) -> int:
+        """Number of transitions."""
+        return int(self.values.size)
+
+
+class RolloutCollector:
+    """Steps ``envs`` with a policy snapshot, keeping the current observation between calls.
+
+    Args:
+        envs: a gymnasium vector env with same-step auto-reset.
+        normalizer: observation normalisation, read but not updated here.
+        n_steps: steps per env per rollout.
+        rng: the generator for action noise.
+    """
+
+    def __init__(self, envs: gym.vector.VectorEnv, normalizer: ObservationNormalizer,
+                 n_steps: int, rng: np.random.Generator) -> None:
+        self.envs, self.normalizer, self.n_steps, self.rng = envs, normalizer, n_steps, rng
+        self.n_envs = envs.num_envs
+        self.discrete = isinstance(envs.single_action_space, gym.spaces.Discrete)
+        space = envs.single_action_space
+        self.low = None if self.discrete else space.low.astype(np.float32)
+        self.high = None if self.discrete else space.high.astype(np.float32)
+        self.obs, _ = envs.reset()
+        self.ep_return = np.zeros(self.n_envs)
+        self.ep_length = np.zeros(self.n_envs, dtype=np.int64)
+
+    def collect(self, policy: NumpyPolicy) -> Rollout:
+        """Run ``n_steps`` vector steps and return them."""
+        T, N = self.n_steps, self.n_envs
+        obs_shape = self.envs.single_observation_space.shape
+        act_shape = () if self.discrete else self.envs.single_action_space.shape
+        act_dtype = np.int64 if self.discrete else np.float32
+        r = Rollout(
+            obs=np.zeros((T, N, *obs_shape), np.float32),
+            raw_obs=np.zeros((T, N, *obs_shape), np.float32),
+            actions=np.zeros((T, N, *act_shape), act_dtype),
+            env_actions=np.zeros((T, N, *act_shape), act_dtype),
+            logp=np.zeros((T, N), np.float32), values=np.zeros((T, N), np.float32),
+            next_values=np.zeros((T, N), np.float32), env_rewards=np.zeros((T, N), np.float32),
+            terminated=np.zeros((T, N), bool), truncated=np.zeros((T, N), bool))
+        norm = self.normalizer
+        obs_n = norm(self.obs).reshape(N, -1)
+        for t in range(T):
+            r.raw_obs[t] = self.obs
+            r.obs[t] = obs_n.reshape(N, *obs_shape)
+            action, logp = policy.act(obs_n, self.rng)
+            r.values[t] = policy.value(obs_n)
+            env_action = action if self.discrete else np.clip(action, self.low, self.high)
+            self.obs, reward, term, trunc, info = self.envs.step(env_action)
+            r.actions[t], r.env_actions[t], r.logp[t] = action, env_action, logp
+            r.env_rewards[t], r.terminated[t], r.truncated[t] = reward, term, trunc
+            obs_n = norm(self.obs).reshape(N, -1)
+            self.ep_return += reward
+            self.ep_length += 1
+            done = term | trunc
+            if done.any():
+                self._finish_episodes(r, t, done, trunc, info, policy)
+            if t > 0:
+                r.next_values[t - 1] = np.where(
+                    r.truncated[t - 1] | r.terminated[t - 1], r.next_values[t - 1], r.values[t])
+        last = policy.value(obs_n)
+        r.next_values[T - 1] = np.where(r.truncated[T - 1] | r.terminated[T - 1],
+                                        r.next_values[T - 1], last)
+        return r
+
+    def _finish_episodes(self, r: Rollout, t: int, done: np.ndarray, trunc: np.ndarray,
+                         info: dict, policy: NumpyPolicy) -> None:
+        for i in np.flatnonzero(done):
+            r.episode_returns.append(float(self.ep_return[i]))
+            r.episode_lengths.append(int(self.ep_length[i]))
+            self.ep_return[i], self.ep_length[i] = 0.0, 0
+        truncated_only = np.flatnonzero(trunc & ~r.terminated[t])
+        if len(truncated_only):
+            # Bootstrap a time limit from V(last observation), not from the reset one.
+            final = np.stack([info["final_obs"][i] for i in truncated_only])
+            final_n = self.normalizer(final).reshape(len(truncated_only), -1)
+            r.next_values[t, truncated_only] = policy.value(final_n)

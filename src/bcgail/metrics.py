@@ -1,0 +1,60 @@
+"""The run's curve: ``metrics.csv`` (one row per iteration) and TensorBoard events."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Any
+
+COLUMNS = ["iteration", "env_steps", "episode_return", "episodes", "alpha", "policy_loss",
+           "value_loss", "bc_loss", "entropy", "approx_kl", "disc_loss", "disc_acc_expert",
+           "disc_acc_policy", "reward_mean", "lr", "steps_per_s", "time_collect",
+           "time_reward", "time_update", "wall_time"]
+
+
+class MetricsLogger:
+    """Appends rows to ``metrics.csv`` and scalars to TensorBoard under ``out_dir``.
+
+    Missing values are written as empty cells. Each row is flushed at once so the curve
+    survives a killed run.
+    """
+
+    def __init__(self, out_dir: str | Path, tensorboard: bool = True) -> None:
+        self.path = Path(out_dir) / "metrics.csv"
+        new = not self.path.exists()
+        self._file = open(self.path, "a", newline="")
+        self._writer = csv.DictWriter(self._file, fieldnames=COLUMNS, extrasaction="ignore")
+        if new:
+            self._writer.writeheader()
+            self._file.flush()
+        self._tb = None
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._tb = SummaryWriter(log_dir=str(Path(out_dir) / "tensorboard"))
+
+    def log(self, row: dict[str, Any]) -> None:
+        """Write one iteration's metrics."""
+        clean = {k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
+                 for k, v in row.items()}
+        self._writer.writerow(clean)
+        self._file.flush()
+        if self._tb is not None:
+            step = int(row["env_steps"])
+            for k, v in row.items():
+                if k not in ("iteration", "env_steps") and isinstance(v, (int, float)) \
+                        and not (isinstance(v, float) and math.isnan(v)):
+                    self._tb.add_scalar(k, v, step)
+
+    def close(self) -> None:
+        """Flush and close both outputs."""
+        self._file.close()
+        if self._tb is not None:
+            self._tb.close()
+
+
+def read_metrics(path: str | Path) -> list[dict[str, str]]:
+    """The rows of a ``metrics.csv`` as dicts of strings."""
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))

@@ -1,0 +1,78 @@
+"""An agent = actor-critic + its observation filter; saved as weights only."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from bcgail.atomic import write_atomic
+from bcgail.errors import UserError
+from bcgail.nets.normalizer import ObservationNormalizer
+from bcgail.nets.policy import ActorCritic, space_dims
+
+
+class Agent:
+    """What a trained policy needs to act: the nets and the observation normaliser."""
+
+    def __init__(self, policy: ActorCritic, normalizer: ObservationNormalizer,
+                 obs_shape: tuple[int, ...]) -> None:
+        self.policy, self.normalizer, self.obs_shape = policy, normalizer, obs_shape
+
+    @classmethod
+    def for_spaces(cls, observation_space: gym.Space, action_space: gym.Space,
+                   shared: bool = False) -> Agent:
+        """A freshly initialised agent for these spaces."""
+        obs_dim, act_dim, discrete = space_dims(observation_space, action_space)
+        policy = ActorCritic(obs_dim, act_dim, discrete, shared=shared)
+        return cls(policy, ObservationNormalizer(observation_space.shape),
+                   tuple(observation_space.shape))
+
+    def normalize_flat(self, obs: np.ndarray) -> np.ndarray:
+        """Normalised observations flattened to ``(batch, obs_dim)``."""
+        return self.normalizer(obs).reshape(len(obs), -1)
+
+    def state_dict(self) -> dict:
+        """Weights and filter statistics as tensors and plain values (weights_only-safe)."""
+        norm = self.normalizer.state_dict()
+        return {
+            "policy": self.policy.state_dict(),
+            "obs_norm": {"mean": torch.as_tensor(norm["mean"]), "var": torch.as_tensor(norm["var"]),
+                         "count": float(norm["count"]), "frozen": bool(norm["frozen"]),
+                         "enabled": bool(norm["enabled"])},
+            "spec": {"obs_shape": list(self.obs_shape), "obs_dim": self.policy.obs_dim,
+                     "act_dim": self.policy.act_dim, "discrete": self.policy.discrete,
+                     "shared": self.policy.shared},
+        }
+
+    def save(self, path: str | Path) -> None:
+        """Write the agent's weights to ``path`` atomically."""
+        state = self.state_dict()
+        write_atomic(path, lambda tmp: torch.save(state, tmp))
+
+    @classmethod
+    def load(cls, path: str | Path) -> Agent:
+        """Load an agent saved by :meth:`save`; never unpickles arbitrary objects."""
+        path = Path(path)
+        if not path.is_file():
+            raise UserError(f"no policy file at {path}; pass a run or expert directory "
+                            "written by `bcgail train` or `bcgail expert train`")
+        try:
+            state = torch.load(path, map_location="cpu", weights_only=True)
+            spec = state["spec"]
+            policy = ActorCritic(spec["obs_dim"], spec["act_dim"], spec["discrete"],
+                                 shared=spec["shared"])
+            policy.load_state_dict(state["policy"])
+            norm = ObservationNormalizer(tuple(spec["obs_shape"]))
+            on = state["obs_norm"]
+            norm.load_state_dict({"mean": on["mean"].numpy(), "var": on["var"].numpy(),
+                                  "count": np.array(on["count"]), "frozen": on["frozen"],
+                                  "enabled": on["enabled"]})
+        except UserError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - any corrupt or hostile file ends here
+            raise UserError(f"cannot load policy {path} ({type(exc).__name__}: {exc}); "
+                            "re-create it with `bcgail train`") from None
+        return cls(policy, norm, tuple(spec["obs_shape"]))

@@ -1,0 +1,1 @@
+"""Reward models: where the learner's reward comes from."""

@@ -1,0 +1,56 @@
+"""The reward-model seam of the loop, and the environment's own reward."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass
+class Pairs:
+    """Flat (state, action) pairs; states normalised with the agent's current filter."""
+
+    obs: np.ndarray
+    actions: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.obs.shape[0])
+
+
+class RewardModel(Protocol):
+    """Turns a rollout's (s, a) pairs into rewards, learning from expert pairs if it needs to.
+
+    ``update`` is called once per iteration, before ``reward``; ``iteration`` lets a model
+    follow its own schedule (GAIL's warm-up epochs). Rewards are raw; the loop applies
+    return-std normalisation afterwards.
+    """
+
+    uses_env_reward: bool
+
+    def update(self, policy: Pairs, expert: Pairs | None, iteration: int) -> dict[str, float]:
+        """Learn from this iteration's policy pairs; return metrics."""
+        ...
+
+    def reward(self, policy: Pairs, env_rewards: np.ndarray) -> np.ndarray:
+        """One reward per pair (``env_rewards`` flat, aligned with ``policy``)."""
+        ...
+
+
+class EnvReward:
+    """The environment's reward, unchanged (PPO experts, the REINFORCE baseline)."""
+
+    uses_env_reward = True
+
+    def update(self, policy: Pairs, expert: Pairs | None, iteration: int) -> dict[str, float]:
+        """Nothing to learn."""
+        return {}
+
+    def reward(self, policy: Pairs, env_rewards: np.ndarray) -> np.ndarray:
+        """Return the environment's rewards."""
+        return env_rewards.astype(np.float32)
+
+    def state_dict(self) -> dict:
+        """No state."""
+        return {}

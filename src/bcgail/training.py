@@ -1,0 +1,227 @@
+"""A training run from a :class:`TrainConfig`: validate everything, then build the method's
+composition, run it, save the policy and evaluate it."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from bcgail.algos.bc import BCConfig, split_train_val, train_bc
+from bcgail.algos.registry import METHODS, Method
+from bcgail.atomic import write_json_atomic
+from bcgail.config import TrainConfig
+from bcgail.data.demonstrations import Demonstrations, check_fits_env, load_demos
+from bcgail.envs import make_env, make_vec_env
+from bcgail.errors import UserError
+from bcgail.evaluation import EvalResult, evaluate, normalized_score
+from bcgail.learners.loop import LoopSettings, OnPolicyLoop
+from bcgail.learners.ppo import PPO, PPOConfig
+from bcgail.metrics import MetricsLogger
+from bcgail.nets.agent import Agent
+from bcgail.nets.policy import space_dims
+from bcgail.rewards.base import EnvReward
+from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
+from bcgail.schedules import AlphaSchedule, Constant, HalfLife, HalfLifeSteps
+from bcgail.shipped import shipped_demos
+
+
+@dataclasses.dataclass
+class Prepared:
+    """A validated run, ready to start: nothing has been written yet."""
+
+    config: TrainConfig
+    method: Method
+    out: Path
+    demos: Demonstrations | None
+
+
+def method_for(algo: str) -> Method:
+    """The method named ``algo``, or :class:`UserError` listing the known ones."""
+    if algo not in METHODS:
+        raise UserError(f"unknown algo {algo!r}; choose one of {', '.join(METHODS)}")
+    return METHODS[algo]
+
+
+def schedule_for(config: TrainConfig, method: Method) -> AlphaSchedule | None:
+    """The alpha schedule of this run (None when the method has no BC term)."""
+    if not method.bc_term:
+        return None
+    if config.alpha is not None:
+        return Constant(config.alpha)
+    if config.half_life_steps is not None:
+        return HalfLifeSteps(config.half_life_steps)
+    assert config.half_life is not None
+    return HalfLife(config.half_life)
+
+
+def check_out_dir(out: Path) -> None:
+    """Refuse an ``--out`` that holds anything or cannot be created."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out} is a file; pass a directory path")
+    if out.is_dir() and any(out.iterdir()):
+        raise UserError(f"--out {out} is not empty; pass a new directory or delete it")
+    parent = out.parent if not out.exists() else out
+    while not parent.exists():
+        parent = parent.parent
+    import os
+
+    if not os.access(parent, os.W_OK):
+        raise UserError(f"cannot write to {parent}; pass an --out under a writable directory")
+
+
+def prepare(config: TrainConfig, out: str | Path) -> Prepared:
+    """Validate the config, the env, the demos and ``out``; resolve defaults.
+
+    Raises :class:`UserError` for anything wrong; writes nothing.
+    """
+    config = dataclasses.replace(config)
+    config.validate()
+    method = method_for(config.algo)
+    if config.alpha is not None and not method.bc_term:
+        raise UserError(f"--alpha applies to bc-gail only, not {config.algo}; drop --alpha")
+    if method.reward == "env":
+        # An RL expert keeps adapting its filter; only imitation freezes it (method.md 2).
+        config.freeze_obs_norm_at = None
+    env = make_env(config.env)
+    demos = None
+    if method.needs_demos:
+        if config.demos is None:
+            shipped = shipped_demos(config.env)
+            if shipped is None:
+                raise UserError(f"no demonstrations ship for {config.env}; pass --demos FILE "
+                                "(make one with `bcgail demos collect`)")
+            config.demos = str(shipped)
+        demos = load_demos(config.demos)
+        check_fits_env(demos, config.env, env.observation_space, env.action_space)
+        demos = demos.first(config.n_demos)
+    env.close()
+    out = Path(out)
+    check_out_dir(out)
+    return Prepared(config, method, out, demos)
+
+
+def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = None,
+        tensorboard: bool = True) -> dict[str, Any]:
+    """Train, save ``policy.pt``, evaluate, write ``final.json``; return the final record."""
+    cfg, method, out, demos = prep.config, prep.method, prep.out, prep.demos
+    # The nets are tiny: one thread avoids the contention (and spin-waiting) that several
+    # threads cause on a small, shared machine, and keeps runs reproducible.
+    torch.set_num_threads(1)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "config.json", cfg.to_dict())
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    generator = torch.Generator().manual_seed(cfg.seed)
+    start = time.perf_counter()
+    logger = MetricsLogger(out, tensorboard=tensorboard)
+    try:
+        if method.supervised:
+            agent, env_steps = _run_bc(cfg, demos, generator, logger, on_iteration, out), 0
+        else:
+            agent, env_steps = _run_loop(cfg, method, demos, rng, generator, logger, on_iteration)
+    finally:
+        logger.close()
+    agent.save(out / "policy.pt")
+    train_time = time.perf_counter() - start
+    result = evaluate(agent, cfg.env, cfg.eval_episodes, deterministic=cfg.eval_deterministic)
+    final = final_record(result, demos, cfg.eval_deterministic)
+    final.update(env_steps=env_steps, train_time_s=train_time,
+                 steps_per_s=env_steps / train_time if env_steps else None)
+    write_json_atomic(out / "final.json", final)
+    return final
+
+
+def final_record(result: EvalResult, demos: Demonstrations | None, deterministic: bool
+                 ) -> dict[str, Any]:
+    """The evaluation as JSON, with the expert-normalised score when demos carry anchors."""
+    record: dict[str, Any] = {"return_mean": result.mean, "return_std": result.std,
+                              "episodes": len(result.returns), "returns": result.returns,
+                              "deterministic": deterministic}
+    meta = demos.metadata if demos is not None else {}
+    expert, random = meta.get("expert_return"), meta.get("random_return")
+    if expert and random:
+        record.update(expert_return=expert["mean"], random_return=random["mean"],
+                      normalized_score=normalized_score(result.mean, expert["mean"],
+                                                        random["mean"]))
+    return record
+
+
+def _spaces(env_id: str):  # type: ignore[no-untyped-def]
+    env = make_env(env_id)
+    spaces = env.observation_space, env.action_space
+    env.close()
+    return spaces
+
+
+def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
+              rng: np.random.Generator, generator: torch.Generator, logger: MetricsLogger,
+              on_iteration: Callable[[dict[str, Any]], None] | None) -> tuple[Agent, int]:
+    envs = make_vec_env(cfg.env, cfg.n_envs, cfg.seed)
+    agent = Agent.for_spaces(envs.single_observation_space, envs.single_action_space,
+                             shared=cfg.shared_trunk)
+    learner = PPO(agent.policy, PPOConfig(cfg.lr, cfg.epochs, cfg.minibatches, cfg.clip,
+                                          cfg.value_coef, cfg.entropy_coef, cfg.max_grad_norm),
+                  generator)
+    if method.reward == "gail":
+        obs_dim, act_dim, discrete = space_dims(envs.single_observation_space,
+                                                envs.single_action_space)
+        reward_model: Any = GAILDiscriminator(
+            obs_dim, act_dim, discrete,
+            DiscriminatorConfig(cfg.disc_hidden, cfg.disc_lr, cfg.disc_batch, cfg.grad_penalty,
+                                cfg.disc_warmup_iterations, cfg.disc_warmup_epochs,
+                                cfg.disc_epochs), generator)
+    else:
+        reward_model = EnvReward()
+    expert = (demos.observations, demos.actions) if demos is not None else None
+    settings = LoopSettings(cfg.iterations, cfg.n_steps, cfg.gamma, cfg.gae_lambda,
+                            cfg.normalize_reward, cfg.freeze_obs_norm_at, cfg.bc_batch)
+    loop = OnPolicyLoop(envs, agent, learner, reward_model, schedule_for(cfg, method), expert,
+                        settings, rng, generator)
+
+    def log(row: dict[str, Any]) -> None:
+        logger.log(row)
+        if on_iteration is not None:
+            on_iteration(row)
+
+    loop.run(log)
+    envs.close()
+    return agent, loop.env_steps
+
+
+def _run_bc(cfg: TrainConfig, demos: Demonstrations | None, generator: torch.Generator,
+            logger: MetricsLogger, on_iteration: Callable[[dict[str, Any]], None] | None,
+            out: Path) -> Agent:
+    assert demos is not None
+    agent = Agent.for_spaces(*_spaces(cfg.env), shared=cfg.shared_trunk)
+    train_rows, val_rows = split_train_val(demos.n_episodes, demos.episode_lengths,
+                                           cfg.bc_val_fraction)
+    # Pure BC never sees its own states, so the filter is fitted to the training demos
+    # and then frozen: the policy acts with exactly the transform it was trained on.
+    agent.normalizer.update(demos.observations[train_rows])
+    agent.normalizer.frozen = True
+    obs = agent.normalize_flat(demos.observations)
+    history: list[dict[str, float]] = []
+
+    def on_epoch(rec: dict[str, float]) -> None:
+        history.append(rec)
+        row = {"iteration": rec["epoch"], "env_steps": 0, "bc_loss": rec["train_loss"],
+               "alpha": 1.0}
+        logger.log(row)
+        if on_iteration is not None:
+            on_iteration({**row, "val_loss": rec["val_loss"]})
+
+    train_bc(agent.policy, obs, demos.actions, train_rows, val_rows,
+             BCConfig(cfg.bc_epochs, cfg.bc_batch, cfg.bc_lr, cfg.max_grad_norm,
+                      cfg.bc_patience), generator, on_epoch)
+    with open(out / "bc_history.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=["epoch", "train_loss", "val_loss"])
+        writer.writeheader()
+        writer.writerows(history)
+    return agent
