@@ -183,7 +183,7 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
     settings = LoopSettings(cfg.iterations, cfg.n_steps, cfg.gamma, cfg.gae_lambda,
                             cfg.normalize_reward, cfg.freeze_obs_norm_at, cfg.bc_batch)
     loop = OnPolicyLoop(envs, agent, learner, reward_model, schedule_for(cfg, method), expert,
-                        settings, rng, generator)
+                        settings, rng, generator, cfg.seed)
 
     def log(row: dict[str, Any]) -> None:
         logger.log(row)

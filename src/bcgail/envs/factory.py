@@ -34,6 +34,8 @@ def make_env(env_id: str, seed: int | None = None) -> gym.Env:
 def make_vec_env(env_id: str, n: int, seed: int) -> SyncVectorEnv:
     """``n`` copies of ``env_id`` stepped in this process, reset in the same step.
 
+    Call ``reset(seed=seed)`` before stepping; env ``i`` then starts from seed ``seed + i``.
+
     Same-step auto-reset means a step that ends an episode returns the first observation
     of the next one and puts the last one in ``info["final_obs"]``, which the rollout needs
     to bootstrap the value at a time-limit truncation.
@@ -41,6 +43,6 @@ def make_vec_env(env_id: str, n: int, seed: int) -> SyncVectorEnv:
     check_env_id(env_id)
     envs = SyncVectorEnv([lambda: gym.make(env_id) for _ in range(n)],
                          autoreset_mode=AutoresetMode.SAME_STEP)
-    envs.reset(seed=seed)
+    # Not reset here: the first reset (by the rollout collector) takes the seed.
     envs.action_space.seed(seed)
     return envs

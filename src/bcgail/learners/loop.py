@@ -52,16 +52,17 @@ class OnPolicyLoop:
         expert: expert (raw obs, actions) for the reward model and the BC term.
         settings: loop settings.
         rng, generator: NumPy and torch random sources.
+        seed: seed of the environments' first reset.
     """
 
     def __init__(self, envs: gym.vector.VectorEnv, agent: Agent, learner: Any,
                  reward_model: RewardModel, schedule: AlphaSchedule | None,
                  expert: tuple[np.ndarray, np.ndarray] | None, settings: LoopSettings,
-                 rng: np.random.Generator, generator: torch.Generator) -> None:
+                 rng: np.random.Generator, generator: torch.Generator, seed: int = 0) -> None:
         self.envs, self.agent, self.learner = envs, agent, learner
         self.reward_model, self.schedule, self.expert = reward_model, schedule, expert
         self.settings, self.generator = settings, generator
-        self.collector = RolloutCollector(envs, agent.normalizer, settings.n_steps, rng)
+        self.collector = RolloutCollector(envs, agent.normalizer, settings.n_steps, rng, seed)
         self.return_norm = ReturnStdNormalizer(envs.num_envs, settings.gamma)
         self.iteration = 0
         self.env_steps = 0

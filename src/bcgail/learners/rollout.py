@@ -47,17 +47,18 @@ class RolloutCollector:
         normalizer: observation normalisation, read but not updated here.
         n_steps: steps per env per rollout.
         rng: the generator for action noise.
+        seed: seed of the first reset (env ``i`` gets ``seed + i``).
     """
 
     def __init__(self, envs: gym.vector.VectorEnv, normalizer: ObservationNormalizer,
-                 n_steps: int, rng: np.random.Generator) -> None:
+                 n_steps: int, rng: np.random.Generator, seed: int | None = None) -> None:
         self.envs, self.normalizer, self.n_steps, self.rng = envs, normalizer, n_steps, rng
         self.n_envs = envs.num_envs
         self.discrete = isinstance(envs.single_action_space, gym.spaces.Discrete)
         space = envs.single_action_space
         self.low = None if self.discrete else space.low.astype(np.float32)
         self.high = None if self.discrete else space.high.astype(np.float32)
-        self.obs, _ = envs.reset()
+        self.obs, _ = envs.reset(seed=seed)
         self.ep_return = np.zeros(self.n_envs)
         self.ep_length = np.zeros(self.n_envs, dtype=np.int64)
 

@@ -1,0 +1,101 @@
+"""Every algorithm for a few thousand steps on small environments, in-process."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from bcgail import training
+from bcgail.config import TrainConfig
+from bcgail.envs import make_vec_env
+from bcgail.learners.rollout import RolloutCollector
+from bcgail.metrics import COLUMNS, read_metrics
+from bcgail.nets.agent import Agent
+
+SMALL = dict(n_envs=2, n_steps=512, minibatches=4, epochs=2, disc_warmup_iterations=1,
+             disc_warmup_epochs=3, disc_epochs=1, bc_epochs=20, eval_episodes=2)
+
+
+def run(tmp_path: Path, **kwargs) -> tuple[dict, Path]:
+    config = TrainConfig(**{**SMALL, **kwargs})
+    out = tmp_path / f"{config.algo}-{config.env}"
+    final = training.run(training.prepare(config, out), tensorboard=False)
+    return final, out
+
+
+@pytest.mark.parametrize("algo", ["ppo", "bc", "gail", "bc-gail"])
+def test_each_algo_runs_on_pendulum(algo: str, tmp_path: Path, pendulum_demos_file: Path
+                                    ) -> None:
+    final, out = run(tmp_path, algo=algo, env="Pendulum-v1", demos=str(pendulum_demos_file),
+                     n_demos=2, steps=3000)
+    assert {p.name for p in out.iterdir()} >= {"config.json", "metrics.csv", "policy.pt",
+                                                "final.json"}
+    saved = json.loads((out / "final.json").read_text())
+    assert saved["episodes"] == 2 and math.isfinite(saved["return_mean"])
+    assert len(saved["returns"]) == 2
+    rows = read_metrics(out / "metrics.csv")
+    assert list(rows[0]) == COLUMNS
+    if algo == "bc":
+        assert final["env_steps"] == 0
+        assert all(r["env_steps"] == "0" for r in rows)
+    else:
+        # 3000 steps at 1024 per iteration: 3 iterations, the curve counts every step.
+        assert [int(r["env_steps"]) for r in rows] == [1024, 2048, 3072]
+        assert final["env_steps"] == 3072
+    if algo != "ppo":
+        assert "normalized_score" in saved
+    if algo == "bc-gail":
+        alphas = [float(r["alpha"]) for r in rows]
+        assert alphas == pytest.approx([1.0, 0.5 ** 0.1, 0.5 ** 0.2])
+        assert all(float(r["bc_loss"]) > -10 for r in rows)
+    if algo in ("gail", "bc-gail"):
+        assert all(0 <= float(r["disc_acc_expert"]) <= 1 for r in rows)
+    Agent.load(out / "policy.pt")  # weights only, loads back
+
+
+@pytest.mark.parametrize("algo", ["bc", "gail", "bc-gail"])
+def test_discrete_actions_on_cartpole(algo: str, tmp_path: Path, cartpole_demos_file: Path
+                                      ) -> None:
+    final, _ = run(tmp_path, algo=algo, env="CartPole-v1", demos=str(cartpole_demos_file),
+                   n_demos=3, steps=2048)
+    assert final["return_mean"] >= 8
+
+
+def test_same_seed_same_curve(tmp_path: Path, pendulum_demos_file: Path) -> None:
+    kwargs = dict(algo="bc-gail", env="Pendulum-v1", demos=str(pendulum_demos_file), steps=2048)
+    _, a = run(tmp_path / "a", **kwargs)
+    _, b = run(tmp_path / "b", **kwargs)
+    drop = {"steps_per_s", "time_collect", "time_reward", "time_update", "wall_time"}
+    strip = [{k: v for k, v in r.items() if k not in drop} for r in read_metrics(a / "metrics.csv")]
+    assert strip == [{k: v for k, v in r.items() if k not in drop}
+                     for r in read_metrics(b / "metrics.csv")]
+
+
+def test_truncation_bootstraps_from_the_final_observation() -> None:
+    envs = make_vec_env("Pendulum-v1", 2, seed=0)  # time limit 200, never terminates
+    agent = Agent.for_spaces(envs.single_observation_space, envs.single_action_space)
+    collector = RolloutCollector(envs, agent.normalizer, 200, np.random.default_rng(0), seed=0)
+    policy = agent.policy.snapshot()
+    rollout = collector.collect(policy)
+    assert rollout.truncated[199].all() and not rollout.truncated[:199].any()
+    # Within an episode next_values is the next row's value ...
+    np.testing.assert_allclose(rollout.next_values[:199], rollout.values[1:], rtol=1e-6)
+    # ... and at the time limit it is V(last state), not V(the reset state that follows).
+    # Replay each env from its seed with the same actions to get its last state.
+    final_obs = []
+    for i in range(2):
+        env = gym.make("Pendulum-v1")
+        obs, _ = env.reset(seed=i)
+        for t in range(200):
+            obs, *_ = env.step(rollout.env_actions[t, i])
+        final_obs.append(obs)
+    final_obs = np.stack(final_obs)
+    np.testing.assert_allclose(rollout.next_values[199],
+                               policy.value(agent.normalize_flat(final_obs)), rtol=1e-5)
+    assert not np.allclose(final_obs, collector.obs)
+    assert rollout.episode_lengths == [200, 200]
