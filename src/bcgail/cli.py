@@ -139,7 +139,9 @@ def _config_from_args(args: argparse.Namespace, algo: str) -> TrainConfig:
     names = {f.name for f in fields(TrainConfig)}
     values = {k: v for k, v in vars(args).items() if k in names and v is not None}
     values["algo"] = algo
-    if values.get("half_life_steps") is not None and "half_life" not in values:
+    if "half_life_steps" in values:
+        if "half_life" in values:
+            raise UserError("pass --half-life or --half-life-steps, not both")
         values["half_life"] = None
     if "steps" not in values:
         values["steps"] = PAPER_BUDGETS.get(values.get("env", TrainConfig.env), 1_000_000)

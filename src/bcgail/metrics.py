@@ -58,3 +58,12 @@ def read_metrics(path: str | Path) -> list[dict[str, str]]:
     """The rows of a ``metrics.csv`` as dicts of strings."""
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
+
+
+def steps_to_reach(rows: list[dict[str, str]], threshold: float) -> int | None:
+    """Env steps at the end of the first iteration whose mean training-episode return
+    reached ``threshold``, or None if none did (sample efficiency, method.md section 6)."""
+    for row in rows:
+        if row["episode_return"] and float(row["episode_return"]) >= threshold:
+            return int(row["env_steps"])
+    return None

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -70,8 +71,6 @@ def check_out_dir(out: Path) -> None:
     parent = out.parent if not out.exists() else out
     while not parent.exists():
         parent = parent.parent
-    import os
-
     if not os.access(parent, os.W_OK):
         raise UserError(f"cannot write to {parent}; pass an --out under a writable directory")
 
@@ -124,6 +123,7 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
     try:
         if method.supervised:
             agent, env_steps = _run_bc(cfg, demos, generator, logger, on_iteration, out), 0
+            # (pure BC takes no environment steps while it learns)
         else:
             agent, env_steps = _run_loop(cfg, method, demos, rng, generator, logger, on_iteration)
     finally:
@@ -153,7 +153,7 @@ def final_record(result: EvalResult, demos: Demonstrations | None, deterministic
     return record
 
 
-def _spaces(env_id: str):  # type: ignore[no-untyped-def]
+def _spaces(env_id: str) -> tuple[Any, Any]:
     env = make_env(env_id)
     spaces = env.observation_space, env.action_space
     env.close()

@@ -77,6 +77,7 @@ BAD_TRAIN = [
     (["--alpha", "-0.1"], "--alpha must lie in [0, 1]"),
     (["--algo", "gail", "--alpha", "0.5"], "--alpha applies to bc-gail only"),
     (["--half-life", "0"], "--half-life must be positive"),
+    (["--half-life", "5", "--half-life-steps", "1000"], "not both"),
     (["--seed", "x"], "is not an integer"),
     (["--lr", "abc"], "is not a number"),
     (["--env", "CartPole-v1"], "are for Pendulum-v1"),

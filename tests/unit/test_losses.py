@@ -51,10 +51,10 @@ def test_ppo_losses_clip_both_ways() -> None:
                         returns=v_now)
     terms = ppo_losses(policy, batch, clip=0.2)
     # min(r A, clip(r) A): 1.2 (clipped), 0.5 (unclipped is smaller), -1.5 (unclipped)
-    assert float(terms["policy"]) == pytest.approx(-(1.2 + 0.5 - 1.5) / 3, abs=1e-6)
+    assert terms["policy"].item() == pytest.approx(-(1.2 + 0.5 - 1.5) / 3, abs=1e-6)
     # unclipped error 0, clipped value v_old + 0.2 is 0.3 off: 0.5 * 0.09
-    assert float(terms["value"]) == pytest.approx(0.045, abs=1e-6)
-    assert float(terms["entropy"]) == pytest.approx(0.5 * math.log(2 * math.pi * math.e))
+    assert terms["value"].item() == pytest.approx(0.045, abs=1e-6)
+    assert terms["entropy"].item() == pytest.approx(0.5 * math.log(2 * math.pi * math.e))
 
 
 def test_gradient_penalty_of_a_linear_critic() -> None:
@@ -62,7 +62,7 @@ def test_gradient_penalty_of_a_linear_critic() -> None:
     with torch.no_grad():
         net.weight.copy_(torch.tensor([[3.0, 4.0]]))
     penalty = gradient_penalty(net, torch.randn(16, 2), torch.randn(16, 2))
-    assert float(penalty) == pytest.approx((5.0 - 1.0) ** 2)
+    assert penalty.item() == pytest.approx((5.0 - 1.0) ** 2)
 
 
 def test_gradient_penalty_is_zero_for_unit_gradient_and_differentiable() -> None:
@@ -70,7 +70,7 @@ def test_gradient_penalty_is_zero_for_unit_gradient_and_differentiable() -> None
     with torch.no_grad():
         net.weight.copy_(torch.tensor([[0.6, 0.8]]))
     penalty = gradient_penalty(net, torch.randn(8, 2), torch.randn(8, 2))
-    assert float(penalty) == pytest.approx(0.0, abs=1e-10)
+    assert penalty.item() == pytest.approx(0.0, abs=1e-10)
     net.weight.data.mul_(2)
     penalty = gradient_penalty(net, torch.randn(8, 2), torch.randn(8, 2))
     penalty.backward()
