@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bcgail.data.demonstrations import Demonstrations, describe_space, save_demos
-from bcgail.evaluation import random_returns
+from bcgail.evaluation import random_returns, run_episodes
 
 
 def cartpole_controller(obs: np.ndarray) -> int:
@@ -21,19 +21,12 @@ def cartpole_controller(obs: np.ndarray) -> int:
 def rollout_demos(env_id: str, policy, episodes: int, seed: int = 0) -> Demonstrations:
     """Record ``episodes`` episodes of ``policy(obs) -> action`` in our format."""
     env = gym.make(env_id)
-    obs_rows, act_rows, lengths, returns, terminated = [], [], [], [], []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        done, total, length, term = False, 0.0, 0, False
-        while not done:
-            a = policy(obs)
-            obs_rows.append(np.asarray(obs, np.float32))
-            act_rows.append(a)
-            obs, r, term, trunc, _ = env.step(a)
-            total, length, done = total + float(r), length + 1, term or trunc
-        lengths.append(length)
-        returns.append(total)
-        terminated.append(term)
+    obs_rows: list = []
+    act_rows: list = []
+    result, terminated = run_episodes(
+        env, policy, episodes, seed,
+        lambda obs, a: (obs_rows.append(np.asarray(obs, np.float32)), act_rows.append(a)))
+    lengths, returns = result.lengths, result.returns
     discrete = isinstance(env.action_space, gym.spaces.Discrete)
     rand = random_returns(env_id, 5)
     meta = {"env_id": env_id, "observation_space": describe_space(env.observation_space),

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from bcgail.envs import make_env
@@ -28,53 +31,68 @@ class EvalResult:
         return float(np.std(self.returns))
 
 
-def evaluate(agent: Agent, env_id: str, episodes: int = 20, seed: int = 10_000,
-             deterministic: bool = False) -> EvalResult:
-    """Run ``episodes`` full episodes; stochastic actions by default, as in the paper.
+def run_episodes(env: gym.Env, act: Callable[[np.ndarray], Any], episodes: int, seed: int,
+                 on_step: Callable[[np.ndarray, Any], None] | None = None
+                 ) -> tuple[EvalResult, list[bool]]:
+    """Play ``episodes`` whole episodes with ``act(obs) -> action``.
 
-    Each episode ``k`` resets with seed ``seed + k``, so two evaluations of the same policy
-    see the same start states. The filter is read, never updated.
+    Episode ``k`` resets with seed ``seed + k``, so two runs see the same start states.
+    ``on_step(obs, action)`` sees every transition (demonstration recording). Returns the
+    returns and lengths, and whether each episode terminated (rather than truncated).
     """
-    env = make_env(env_id)
-    policy = agent.policy.snapshot()
-    rng = np.random.default_rng(seed)
-    discrete = policy.discrete
-    low = None if discrete else env.action_space.low
-    high = None if discrete else env.action_space.high
-    returns, lengths = [], []
+    returns, lengths, terminated = [], [], []
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
-        total, length, done = 0.0, 0, False
+        total, length, done, term = 0.0, 0, False, False
         while not done:
-            action, _ = policy.act(agent.normalize_flat(obs[None]), rng, deterministic)
-            a = int(action[0]) if discrete else np.clip(action[0], low, high)
-            obs, reward, term, trunc, _ = env.step(a)
+            action = act(obs)
+            if on_step is not None:
+                on_step(obs, action)
+            obs, reward, term, trunc, _ = env.step(action)
             total += float(reward)
             length += 1
             done = term or trunc
         returns.append(total)
         lengths.append(length)
+        terminated.append(bool(term))
+    return EvalResult(returns, lengths), terminated
+
+
+def agent_actor(agent: Agent, env: gym.Env, rng: np.random.Generator, deterministic: bool
+                ) -> Callable[[np.ndarray], Any]:
+    """``act(obs)`` for one env: the agent's action, clipped to the bounds for Box spaces."""
+    policy = agent.policy.snapshot()
+    space = env.action_space
+
+    def act(obs: np.ndarray) -> Any:
+        action, _ = policy.act(agent.normalize_flat(obs[None]), rng, deterministic)
+        if policy.discrete:
+            return int(action[0])
+        return np.clip(action[0], space.low, space.high).astype(np.float32)
+
+    return act
+
+
+def evaluate(agent: Agent, env_id: str, episodes: int = 20, seed: int = 10_000,
+             deterministic: bool = False) -> EvalResult:
+    """Run ``episodes`` full episodes; stochastic actions by default, as in the paper.
+
+    The observation filter is read, never updated.
+    """
+    env = make_env(env_id)
+    act = agent_actor(agent, env, np.random.default_rng(seed), deterministic)
+    result, _ = run_episodes(env, act, episodes, seed)
     env.close()
-    return EvalResult(returns, lengths)
+    return result
 
 
 def random_returns(env_id: str, episodes: int = 20, seed: int = 20_000) -> EvalResult:
     """Returns of a uniform-random policy, the lower anchor of the normalised score."""
     env = make_env(env_id)
     env.action_space.seed(seed)
-    returns, lengths = [], []
-    for k in range(episodes):
-        env.reset(seed=seed + k)
-        total, length, done = 0.0, 0, False
-        while not done:
-            _, reward, term, trunc, _ = env.step(env.action_space.sample())
-            total += float(reward)
-            length += 1
-            done = term or trunc
-        returns.append(total)
-        lengths.append(length)
+    result, _ = run_episodes(env, lambda obs: env.action_space.sample(), episodes, seed)
     env.close()
-    return EvalResult(returns, lengths)
+    return result
 
 
 def normalized_score(ret: float, expert: float, random: float) -> float:

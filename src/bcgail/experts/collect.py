@@ -11,7 +11,7 @@ import numpy as np
 from bcgail.data.demonstrations import Demonstrations, describe_space
 from bcgail.envs import make_env
 from bcgail.errors import UserError
-from bcgail.evaluation import random_returns
+from bcgail.evaluation import agent_actor, random_returns, run_episodes
 from bcgail.nets.agent import Agent
 
 
@@ -46,26 +46,16 @@ def collect_demos(agent: Agent, env_id: str, episodes: int, seed: int = 0,
     if agent.obs_shape != tuple(env.observation_space.shape):
         raise UserError(f"the expert observes shape {agent.obs_shape} but {env_id} gives "
                         f"{env.observation_space.shape}; pass the env the expert was trained on")
-    policy = agent.policy.snapshot()
-    discrete = policy.discrete
-    rng = np.random.default_rng(seed)
-    obs_rows, act_rows, lengths, returns, terminated = [], [], [], [], []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        total, length, done, term = 0.0, 0, False, False
-        while not done:
-            action, _ = policy.act(agent.normalize_flat(obs[None]), rng, deterministic)
-            a = int(action[0]) if discrete else np.clip(
-                action[0], env.action_space.low, env.action_space.high).astype(np.float32)
-            obs_rows.append(np.asarray(obs, dtype=np.float32))
-            act_rows.append(a)
-            obs, reward, term, trunc, _ = env.step(a)
-            total += float(reward)
-            length += 1
-            done = term or trunc
-        lengths.append(length)
-        returns.append(total)
-        terminated.append(bool(term))
+    obs_rows: list[np.ndarray] = []
+    act_rows: list = []
+
+    def record(obs: np.ndarray, action) -> None:  # type: ignore[no-untyped-def]
+        obs_rows.append(np.asarray(obs, dtype=np.float32))
+        act_rows.append(action)
+
+    act = agent_actor(agent, env, np.random.default_rng(seed), deterministic)
+    result, terminated = run_episodes(env, act, episodes, seed, record)
+    lengths, returns = result.lengths, result.returns
     rand = random_returns(env_id, random_episodes)
     meta = {
         "env_id": env_id,
@@ -78,6 +68,6 @@ def collect_demos(agent: Agent, env_id: str, episodes: int, seed: int = 0,
         "random_return": {"mean": rand.mean, "std": rand.std, "episodes": random_episodes},
     }
     env.close()
-    actions = np.asarray(act_rows, dtype=np.int64 if discrete else np.float32)
+    actions = np.asarray(act_rows, dtype=np.int64 if agent.policy.discrete else np.float32)
     return Demonstrations(np.stack(obs_rows), actions, np.asarray(lengths, np.int64),
                           np.asarray(returns, np.float64), np.asarray(terminated, bool), meta)
