@@ -39,3 +39,17 @@ def write_text_atomic(path: str | Path, text: str) -> None:
 def write_json_atomic(path: str | Path, obj: Any) -> None:
     """Write ``obj`` as indented JSON to ``path`` atomically."""
     write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
+
+
+def nearest_existing_dir(path: Path) -> Path:
+    """``path`` itself if it is a directory, else its closest existing ancestor."""
+    parent = path if path.is_dir() else path.parent
+    while not parent.exists():
+        parent = parent.parent
+    return parent
+
+
+def can_create(path: str | Path) -> bool:
+    """Whether ``path`` (a file or directory, existing or not) could be written here."""
+    parent = nearest_existing_dir(Path(path).absolute())
+    return parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)

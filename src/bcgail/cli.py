@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from bcgail.algos.registry import METHODS
+from bcgail.atomic import can_create
 from bcgail.config import PAPER_BUDGETS, TrainConfig
 from bcgail.errors import UserError
 
@@ -222,6 +223,9 @@ def cmd_demos_collect(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists():
         raise UserError(f"--out {out} already exists; pass a new file name or delete it")
+    if not can_create(out):
+        raise UserError(f"cannot create {out} (no write permission or a file in the way); "
+                        "pass an --out in a writable directory")
     if args.episodes < 1 or args.random_episodes < 1:
         raise UserError("--episodes and --random-episodes must be positive")
     agent, config = load_expert(args.expert)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -16,7 +15,7 @@ import torch
 
 from bcgail.algos.bc import BCConfig, split_train_val, train_bc
 from bcgail.algos.registry import METHODS, Method
-from bcgail.atomic import write_json_atomic
+from bcgail.atomic import can_create, write_json_atomic
 from bcgail.config import TrainConfig
 from bcgail.data.demonstrations import Demonstrations, check_fits_env, load_demos
 from bcgail.envs import make_env, make_vec_env
@@ -68,11 +67,9 @@ def check_out_dir(out: Path) -> None:
         raise UserError(f"--out {out} is a file; pass a directory path")
     if out.is_dir() and any(out.iterdir()):
         raise UserError(f"--out {out} is not empty; pass a new directory or delete it")
-    parent = out.parent if not out.exists() else out
-    while not parent.exists():
-        parent = parent.parent
-    if not os.access(parent, os.W_OK):
-        raise UserError(f"cannot write to {parent}; pass an --out under a writable directory")
+    if not can_create(out):
+        raise UserError(f"cannot create {out} (no write permission or a file in the way); "
+                        "pass an --out under a writable directory")
 
 
 def prepare(config: TrainConfig, out: str | Path) -> Prepared:

@@ -131,3 +131,15 @@ def test_other_commands_refuse_bad_input(tmp_path: Path, demos: str) -> None:
     assert_clean_error(bcgail("expert", "train", "--env", "Pendulum-v1", "--steps", "0",
                               "--out", str(tmp_path / "e")), "--steps must be positive")
     assert not (tmp_path / "o.npz").exists() and not (tmp_path / "e").exists()
+
+
+def test_out_under_a_file_is_refused(demos: str, tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    proc = bcgail("train", "--env", "Pendulum-v1", "--demos", demos, "--out",
+                  str(blocker / "run"))
+    assert_clean_error(proc, "cannot create")
+    proc = bcgail("demos", "collect", "--expert", str(tmp_path), "--env", "Pendulum-v1",
+                  "--episodes", "1", "--out", str(blocker / "d.npz"))
+    assert_clean_error(proc, "cannot create")
+    assert blocker.read_text() == "x"

@@ -27,6 +27,12 @@ from bcgail.rewards.normalization import ReturnStdNormalizer
 from bcgail.schedules import AlphaSchedule
 
 
+def flat_actions(actions: np.ndarray) -> np.ndarray:
+    """``(T, N, act_dim)`` Box actions to ``(T*N, act_dim)``, ``(T, N)`` discrete to ``(T*N,)``."""
+    t, n = actions.shape[:2]
+    return actions.reshape(t * n, -1) if actions.ndim > 2 else actions.reshape(t * n)
+
+
 @dataclass
 class LoopSettings:
     """What the loop itself needs besides its components."""
@@ -84,8 +90,7 @@ class OnPolicyLoop:
         t1 = time.perf_counter()
 
         n = rollout.size
-        policy_pairs = Pairs(rollout.obs.reshape(n, -1), rollout.env_actions.reshape(n, -1)
-                             if rollout.env_actions.ndim > 2 else rollout.env_actions.reshape(n))
+        policy_pairs = Pairs(rollout.obs.reshape(n, -1), flat_actions(rollout.env_actions))
         expert_pairs = None
         if self.expert is not None:
             # Same filter as the agent's own states, and it is not updated by them.
@@ -128,9 +133,9 @@ class OnPolicyLoop:
     @staticmethod
     def _batch(r: Rollout, adv: np.ndarray, returns: np.ndarray) -> PolicyBatch:
         n = r.size
-        actions = r.actions.reshape(n, -1) if r.actions.ndim > 2 else r.actions.reshape(n)
         return PolicyBatch(
-            obs=torch.from_numpy(r.obs.reshape(n, -1)), actions=torch.from_numpy(actions),
+            obs=torch.from_numpy(r.obs.reshape(n, -1)),
+            actions=torch.from_numpy(flat_actions(r.actions)),
             logp=torch.from_numpy(r.logp.reshape(n)), values=torch.from_numpy(r.values.reshape(n)),
             advantages=torch.from_numpy(adv.reshape(n)),
             returns=torch.from_numpy(returns.reshape(n)))
