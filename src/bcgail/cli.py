@@ -13,7 +13,7 @@ from typing import Any, NoReturn
 from bcgail.algos.registry import METHODS
 from bcgail.atomic import can_create
 from bcgail.config import PAPER_BUDGETS, TrainConfig
-from bcgail.errors import UserError
+from bcgail.errors import NumericalError, UserError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -291,6 +291,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
@@ -304,8 +308,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "eval":
             return cmd_eval(args)
     except UserError as exc:
-        sys.stderr.write(f"error: {exc}\n")
+        sys.stderr.write(f"error: {_one_line(exc)}\n")
         return 2
+    except NumericalError as exc:
+        sys.stderr.write(f"error: {_one_line(exc)}\n")
+        return 3
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130

@@ -7,3 +7,11 @@ class UserError(Exception):
     The message must say what is wrong and how to fix it; the command line prints it as
     ``error: <message>`` and exits with status 2, without a traceback.
     """
+
+
+class NumericalError(Exception):
+    """A loss, reward or parameter became NaN or infinite.
+
+    The command line prints it as one ``error:`` line and exits with status 3; the last
+    good checkpoint is kept.
+    """

@@ -7,6 +7,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+from bcgail.atomic import write_atomic
+
 COLUMNS = ["iteration", "env_steps", "episode_return", "episodes", "alpha", "policy_loss",
            "value_loss", "bc_loss", "entropy", "approx_kl", "disc_loss", "disc_acc_expert",
            "disc_acc_policy", "reward_mean", "lr", "steps_per_s", "time_collect",
@@ -67,3 +69,18 @@ def steps_to_reach(rows: list[dict[str, str]], threshold: float) -> int | None:
         if row["episode_return"] and float(row["episode_return"]) >= threshold:
             return int(row["env_steps"])
     return None
+
+
+def truncate_metrics(path: Path, keep_iterations: int) -> None:
+    """Keep only the rows of iterations ``< keep_iterations`` (atomically); no file, no-op."""
+    if not path.exists():
+        return
+    rows = [r for r in read_metrics(path) if int(r["iteration"]) < keep_iterations]
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=COLUMNS)
+            writer.writeheader()
+            writer.writerows(rows)
+
+    write_atomic(path, write)

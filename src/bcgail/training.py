@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -16,6 +17,7 @@ import torch
 from bcgail.algos.bc import BCConfig, split_train_val, train_bc
 from bcgail.algos.registry import METHODS, Method
 from bcgail.atomic import can_create, write_json_atomic
+from bcgail.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
 from bcgail.config import TrainConfig
 from bcgail.data.demonstrations import Demonstrations, check_fits_env, load_demos
 from bcgail.envs import make_env, make_vec_env
@@ -23,7 +25,7 @@ from bcgail.errors import UserError
 from bcgail.evaluation import EvalResult, evaluate, normalized_score
 from bcgail.learners.loop import LoopSettings, OnPolicyLoop
 from bcgail.learners.ppo import PPO, PPOConfig
-from bcgail.metrics import MetricsLogger
+from bcgail.metrics import MetricsLogger, truncate_metrics
 from bcgail.nets.agent import Agent
 from bcgail.nets.policy import space_dims
 from bcgail.rewards.base import EnvReward
@@ -40,6 +42,7 @@ class Prepared:
     method: Method
     out: Path
     demos: Demonstrations | None
+    resume: bool = False
 
 
 def method_for(algo: str) -> Method:
@@ -61,15 +64,37 @@ def schedule_for(config: TrainConfig, method: Method) -> AlphaSchedule | None:
     return HalfLife(config.half_life)
 
 
-def check_out_dir(out: Path) -> None:
-    """Refuse an ``--out`` that holds anything or cannot be created."""
+def check_out_dir(out: Path, config: TrainConfig) -> bool:
+    """Whether ``out`` holds an unfinished run of this very config (to resume).
+
+    Refuses a finished run, a run of another config, any other non-empty directory, and a
+    path that cannot be created.
+    """
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out} is a file; pass a directory path")
     if out.is_dir() and any(out.iterdir()):
-        raise UserError(f"--out {out} is not empty; pass a new directory or delete it")
+        saved_path = out / "config.json"
+        if not saved_path.is_file():
+            raise UserError(f"--out {out} is not empty and holds no run; pass a new "
+                            "directory or delete it")
+        if (out / "final.json").exists():
+            raise UserError(f"--out {out} already holds a finished run; pass a new directory "
+                            "or delete it")
+        try:
+            saved = json.loads(saved_path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise UserError(f"cannot read {saved_path} ({exc}); pass a new --out") from None
+        wanted = config.to_dict()
+        differ = sorted(k for k in set(saved) | set(wanted) if saved.get(k) != wanted.get(k))
+        if differ:
+            raise UserError(f"--out {out} holds an unfinished run with a different config "
+                            f"({', '.join(differ)}); repeat its flags to resume it, or pass a "
+                            "new directory")
+        return True
     if not can_create(out):
         raise UserError(f"cannot create {out} (no write permission or a file in the way); "
                         "pass an --out under a writable directory")
+    return False
 
 
 def prepare(config: TrainConfig, out: str | Path) -> Prepared:
@@ -99,8 +124,8 @@ def prepare(config: TrainConfig, out: str | Path) -> Prepared:
         demos = demos.first(config.n_demos)
     env.close()
     out = Path(out)
-    check_out_dir(out)
-    return Prepared(config, method, out, demos)
+    resume = check_out_dir(out, config)
+    return Prepared(config, method, out, demos, resume)
 
 
 def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = None,
@@ -111,7 +136,11 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
     # threads cause on a small, shared machine, and keeps runs reproducible.
     torch.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out / "config.json", cfg.to_dict())
+    if not prep.resume:
+        write_json_atomic(out / "config.json", cfg.to_dict())
+    checkpoint = load_checkpoint(out / CHECKPOINT) if (out / CHECKPOINT).exists() else None
+    # Rows logged after the last checkpoint are run again: drop them so none is doubled.
+    truncate_metrics(out / "metrics.csv", int(checkpoint["iteration"]) if checkpoint else 0)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     generator = torch.Generator().manual_seed(cfg.seed)
@@ -122,7 +151,8 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
             agent, env_steps = _run_bc(cfg, demos, generator, logger, on_iteration, out), 0
             # (pure BC takes no environment steps while it learns)
         else:
-            agent, env_steps = _run_loop(cfg, method, demos, rng, generator, logger, on_iteration)
+            agent, env_steps = _run_loop(cfg, method, demos, rng, generator, logger,
+                                         on_iteration, out, checkpoint)
     finally:
         logger.close()
     agent.save(out / "policy.pt")
@@ -159,7 +189,8 @@ def _spaces(env_id: str) -> tuple[Any, Any]:
 
 def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
               rng: np.random.Generator, generator: torch.Generator, logger: MetricsLogger,
-              on_iteration: Callable[[dict[str, Any]], None] | None) -> tuple[Agent, int]:
+              on_iteration: Callable[[dict[str, Any]], None] | None, out: Path,
+              checkpoint: dict[str, Any] | None) -> tuple[Agent, int]:
     envs = make_vec_env(cfg.env, cfg.n_envs, cfg.seed)
     agent = Agent.for_spaces(envs.single_observation_space, envs.single_action_space,
                              shared=cfg.shared_trunk)
@@ -181,9 +212,13 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
                             cfg.normalize_reward, cfg.freeze_obs_norm_at, cfg.bc_batch)
     loop = OnPolicyLoop(envs, agent, learner, reward_model, schedule_for(cfg, method), expert,
                         settings, rng, generator, cfg.seed)
+    if checkpoint is not None:
+        loop.load_state_dict(checkpoint)
 
     def log(row: dict[str, Any]) -> None:
+        # Row first, then checkpoint: a kill in between re-runs (and re-logs) the iteration.
         logger.log(row)
+        save_checkpoint(out / CHECKPOINT, loop.state_dict())
         if on_iteration is not None:
             on_iteration(row)
 

@@ -22,7 +22,6 @@ Files are read with ``allow_pickle=False``: loading one can never run code.
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -212,8 +211,10 @@ def load_demos(path: str | Path) -> Demonstrations:
             meta_arr = npz["metadata"]
     except UserError:
         raise
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError, KeyError) as exc:
-        # ValueError covers object arrays refused by allow_pickle=False.
+    except Exception as exc:  # noqa: BLE001
+        # A corrupt zip can fail in many ways (BadZipFile, zlib.error, "encrypted",
+        # "compression method not supported", ...); object arrays refused by
+        # allow_pickle=False raise ValueError. All mean the same to the user.
         raise UserError(f"{path} is not a readable demonstrations .npz ({exc}); "
                         "check the file or re-create it with `bcgail demos collect`") from None
     if meta_arr.dtype.kind != "U" or meta_arr.shape != ():

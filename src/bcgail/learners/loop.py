@@ -8,6 +8,7 @@ method it runs.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -18,13 +19,29 @@ import numpy as np
 import torch
 
 from bcgail.algos.bc import BCTerm
+from bcgail.checkpoint import to_arrays
+from bcgail.errors import NumericalError
 from bcgail.learners.base import PolicyBatch
 from bcgail.learners.gae import gae
 from bcgail.learners.rollout import Rollout, RolloutCollector
 from bcgail.nets.agent import Agent
+from bcgail.nets.mlp import flat_params
 from bcgail.rewards.base import Pairs, RewardModel
 from bcgail.rewards.normalization import ReturnStdNormalizer
 from bcgail.schedules import AlphaSchedule
+
+
+def check_finite(row: dict[str, Any], rewards: np.ndarray, agent: Agent, iteration: int) -> None:
+    """Raise :class:`NumericalError` if a loss, a reward or a parameter is not finite."""
+    bad = [k for k, v in row.items() if isinstance(v, float) and not math.isfinite(v)]
+    if not np.isfinite(rewards).all():
+        bad.append("rewards")
+    if not torch.isfinite(flat_params(agent.policy)).all():
+        bad.append("policy parameters")
+    if bad:
+        raise NumericalError(
+            f"non-finite {', '.join(bad)} at iteration {iteration}; the last checkpoint is "
+            "kept; lower --lr or check the demonstrations for extreme values")
 
 
 def flat_actions(actions: np.ndarray) -> np.ndarray:
@@ -70,17 +87,46 @@ class OnPolicyLoop:
         self.settings, self.generator = settings, generator
         self.collector = RolloutCollector(envs, agent.normalizer, settings.n_steps, rng, seed)
         self.return_norm = ReturnStdNormalizer(envs.num_envs, settings.gamma)
+        self.seed = seed
         self.iteration = 0
         self.env_steps = 0
+        self.wall_time = 0.0  # seconds spent in run(), across resumes
 
     def run(self, on_iteration: Callable[[dict[str, Any]], None] | None = None) -> None:
         """Run the remaining iterations, calling ``on_iteration(row)`` after each."""
-        start = time.perf_counter()
+        start, before = time.perf_counter(), self.wall_time
         while self.iteration < self.settings.iterations:
             row = self.step()
-            row["wall_time"] = time.perf_counter() - start
+            self.wall_time = row["wall_time"] = before + time.perf_counter() - start
             if on_iteration is not None:
                 on_iteration(row)
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue from this iteration boundary."""
+        return {"iteration": self.iteration, "env_steps": self.env_steps,
+                "wall_time": self.wall_time,
+                "agent": self.agent.state_dict(),
+                "optimizer": self.learner.optimizer.state_dict(),
+                "reward_model": self.reward_model.state_dict(),
+                "return_norm": self.return_norm.state_dict(),
+                "numpy_rng": self.collector.rng.bit_generator.state,
+                "torch_rng": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from a :meth:`state_dict`.
+
+        The environments cannot be saved in general, so they restart from fresh episodes
+        (seeded from the run's seed and the iteration); the learning state is exact.
+        """
+        self.iteration, self.env_steps = int(state["iteration"]), int(state["env_steps"])
+        self.wall_time = float(state["wall_time"])
+        self.agent.load_state_dict(state["agent"])
+        self.learner.optimizer.load_state_dict(state["optimizer"])
+        self.reward_model.load_state_dict(state["reward_model"])
+        self.return_norm.load_state_dict(to_arrays(state["return_norm"]))
+        self.collector.rng.bit_generator.state = state["numpy_rng"]
+        self.generator.set_state(state["torch_rng"])
+        self.collector.restart(self.seed + 7919 * self.iteration)
 
     def step(self) -> dict[str, Any]:
         """One iteration; returns its metrics row."""
@@ -118,6 +164,7 @@ class OnPolicyLoop:
         row["bc_loss"] = extra.pop_mean() if extra is not None else None
         t3 = time.perf_counter()
 
+        check_finite(row, rewards, agent, j)
         if s.freeze_obs_norm_at is None or j < s.freeze_obs_norm_at:
             agent.normalizer.update(rollout.raw_obs)
         self.iteration += 1

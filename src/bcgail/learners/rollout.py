@@ -58,7 +58,11 @@ class RolloutCollector:
         space = envs.single_action_space
         self.low = None if self.discrete else space.low.astype(np.float32)
         self.high = None if self.discrete else space.high.astype(np.float32)
-        self.obs, _ = envs.reset(seed=seed)
+        self.restart(seed)
+
+    def restart(self, seed: int | None) -> None:
+        """Reset every env (env ``i`` with ``seed + i``) and forget partial episodes."""
+        self.obs, _ = self.envs.reset(seed=seed)
         self.ep_return = np.zeros(self.n_envs)
         self.ep_length = np.zeros(self.n_envs, dtype=np.int64)
 

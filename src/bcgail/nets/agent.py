@@ -52,6 +52,25 @@ class Agent:
         state = self.state_dict()
         write_atomic(path, lambda tmp: torch.save(state, tmp))
 
+    def load_state_dict(self, state: dict) -> None:
+        """Restore weights and filter statistics from :meth:`state_dict` output."""
+        self.policy.load_state_dict(state["policy"])
+        on = state["obs_norm"]
+        self.normalizer.load_state_dict({
+            "mean": np.asarray(on["mean"]), "var": np.asarray(on["var"]),
+            "count": np.array(on["count"]), "frozen": on["frozen"], "enabled": on["enabled"]})
+
+    @classmethod
+    def from_state_dict(cls, state: dict) -> Agent:
+        """A new agent built and filled from :meth:`state_dict` output."""
+        spec = state["spec"]
+        policy = ActorCritic(spec["obs_dim"], spec["act_dim"], spec["discrete"],
+                             shared=spec["shared"])
+        agent = cls(policy, ObservationNormalizer(tuple(spec["obs_shape"])),
+                    tuple(spec["obs_shape"]))
+        agent.load_state_dict(state)
+        return agent
+
     @classmethod
     def load(cls, path: str | Path) -> Agent:
         """Load an agent saved by :meth:`save`; never unpickles arbitrary objects."""
@@ -61,18 +80,8 @@ class Agent:
                             "written by `bcgail train` or `bcgail expert train`")
         try:
             state = torch.load(path, map_location="cpu", weights_only=True)
-            spec = state["spec"]
-            policy = ActorCritic(spec["obs_dim"], spec["act_dim"], spec["discrete"],
-                                 shared=spec["shared"])
-            policy.load_state_dict(state["policy"])
-            norm = ObservationNormalizer(tuple(spec["obs_shape"]))
-            on = state["obs_norm"]
-            norm.load_state_dict({"mean": on["mean"].numpy(), "var": on["var"].numpy(),
-                                  "count": np.array(on["count"]), "frozen": on["frozen"],
-                                  "enabled": on["enabled"]})
-        except UserError:
-            raise
+            return cls.from_state_dict(state)
         except Exception as exc:  # noqa: BLE001 - any corrupt or hostile file ends here
-            raise UserError(f"cannot load policy {path} ({type(exc).__name__}: {exc}); "
+            first = str(exc).splitlines()[0] if str(exc) else ""
+            raise UserError(f"cannot load policy {path} ({type(exc).__name__}: {first}); "
                             "re-create it with `bcgail train`") from None
-        return cls(policy, norm, tuple(spec["obs_shape"]))

@@ -59,9 +59,11 @@ class ActorCritic(nn.Module):
     def distribution(self, obs: torch.Tensor) -> Normal | Categorical:
         """The action distribution at ``obs``."""
         out = self.actor(obs)
+        # No argument validation: it costs time on every minibatch, and non-finite values
+        # are caught once per iteration by the loop, which stops the run cleanly.
         if self.discrete:
-            return Categorical(logits=out)
-        return Normal(out, self.log_std.exp().expand_as(out))
+            return Categorical(logits=out, validate_args=False)
+        return Normal(out, self.log_std.exp().expand_as(out), validate_args=False)
 
     def log_prob_entropy(self, obs: torch.Tensor, actions: torch.Tensor
                          ) -> tuple[torch.Tensor, torch.Tensor]:

@@ -37,6 +37,14 @@ class RewardModel(Protocol):
         """One reward per pair (``env_rewards`` flat, aligned with ``policy``)."""
         ...
 
+    def state_dict(self) -> dict:
+        """Learned state, for checkpoints."""
+        ...
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict` output."""
+        ...
+
 
 class EnvReward:
     """The environment's reward, unchanged (PPO experts, the REINFORCE baseline)."""
@@ -54,3 +62,6 @@ class EnvReward:
     def state_dict(self) -> dict:
         """No state."""
         return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        """No state."""

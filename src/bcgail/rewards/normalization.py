@@ -37,5 +37,5 @@ class ReturnStdNormalizer:
 
     def load_state_dict(self, state: dict) -> None:
         """Restore what :meth:`state_dict` returned."""
-        self.rms.load_state_dict(state)
+        self.rms.load_state_dict(state)  # type: ignore[arg-type]
         self.ret = np.asarray(state["ret"], dtype=np.float64).copy()

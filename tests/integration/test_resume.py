@@ -1,0 +1,83 @@
+"""Crash safety: a run killed with SIGKILL resumes from its last checkpoint and finishes
+with every iteration exactly once; finished or different runs are never overwritten."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from bcgail.checkpoint import CHECKPOINT, load_checkpoint
+from bcgail.metrics import read_metrics
+
+ARGS = ["train", "--algo", "bc-gail", "--env", "Pendulum-v1", "--n-demos", "2",
+        "--steps", "12800", "--n-envs", "2", "--n-steps", "256", "--minibatches", "4",
+        "--epochs", "2", "--disc-warmup-epochs", "2", "--eval-episodes", "2", "--quiet",
+        "--no-tensorboard"]
+
+
+def command(demos: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "bcgail", *ARGS, "--demos", str(demos), "--out", str(out)]
+
+
+def checkpoint_iteration(out: Path) -> int:
+    try:
+        return int(torch.load(out / CHECKPOINT, weights_only=True)["iteration"])
+    except (FileNotFoundError, EOFError, RuntimeError):
+        return 0
+
+
+def test_sigkill_then_resume_finishes_with_every_iteration_once(
+        pendulum_demos_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = subprocess.Popen(command(pendulum_demos_file, out), stderr=subprocess.PIPE)
+    deadline = time.time() + 240
+    while checkpoint_iteration(out) < 5 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed_at = checkpoint_iteration(out)
+    assert 5 <= killed_at < 25
+    assert not (out / "final.json").exists()
+    before = read_metrics(out / "metrics.csv")[:killed_at]
+
+    done = subprocess.run(command(pendulum_demos_file, out), capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    iterations = [int(r["iteration"]) for r in read_metrics(out / "metrics.csv")]
+    assert iterations == list(range(25))  # 12800 / 512 iterations, none missing or doubled
+    # It resumed rather than started over: the checkpointed rows are untouched.
+    assert read_metrics(out / "metrics.csv")[:killed_at] == before
+    steps = [int(r["env_steps"]) for r in read_metrics(out / "metrics.csv")]
+    assert steps == [512 * (i + 1) for i in range(25)]
+    final = json.loads((out / "final.json").read_text())
+    assert final["env_steps"] == 12800
+    assert load_checkpoint(out / CHECKPOINT)["iteration"] == 25
+    # No temporary file of an atomic write is left behind.
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
+
+    again = subprocess.run(command(pendulum_demos_file, out), capture_output=True, text=True)
+    assert again.returncode == 2 and "already holds a finished run" in again.stderr
+
+
+def test_resume_refuses_a_different_config(pendulum_demos_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    # An unfinished run: its config and nothing else.
+    from bcgail.cli import _config_from_args, build_parser
+
+    args = build_parser().parse_args([*ARGS, "--demos", str(pendulum_demos_file)])
+    (out / "config.json").write_text(json.dumps(_config_from_args(args, "bc-gail").to_dict()))
+    changed = command(pendulum_demos_file, out)
+    changed[changed.index("--steps") + 1] = "25600"
+    proc = subprocess.run(changed, capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "different config (steps)" in proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["config.json"]
