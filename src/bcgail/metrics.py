@@ -16,20 +16,16 @@ COLUMNS = ["iteration", "env_steps", "episode_return", "episodes", "alpha", "pol
 
 
 class MetricsLogger:
-    """Appends rows to ``metrics.csv`` and scalars to TensorBoard under ``out_dir``.
+    """Keeps ``metrics.csv`` and TensorBoard scalars under ``out_dir`` up to date.
 
-    Missing values are written as empty cells. Each row is flushed at once so the curve
-    survives a killed run.
+    The CSV is rewritten atomically after every row (it is small), so a reader or a
+    resumed run never sees a half-written line. Rows already in the file (a resumed run)
+    are kept. Missing values are written as empty cells.
     """
 
     def __init__(self, out_dir: str | Path, tensorboard: bool = True) -> None:
         self.path = Path(out_dir) / "metrics.csv"
-        new = not self.path.exists()
-        self._file = open(self.path, "a", newline="")
-        self._writer = csv.DictWriter(self._file, fieldnames=COLUMNS, extrasaction="ignore")
-        if new:
-            self._writer.writeheader()
-            self._file.flush()
+        self.rows: list[dict[str, Any]] = read_metrics(self.path) if self.path.exists() else []
         self._tb = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter
@@ -37,11 +33,10 @@ class MetricsLogger:
             self._tb = SummaryWriter(log_dir=str(Path(out_dir) / "tensorboard"))
 
     def log(self, row: dict[str, Any]) -> None:
-        """Write one iteration's metrics."""
-        clean = {k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
-                 for k, v in row.items()}
-        self._writer.writerow(clean)
-        self._file.flush()
+        """Add one iteration's metrics."""
+        self.rows.append({k: ("" if v is None or (isinstance(v, float) and math.isnan(v))
+                              else v) for k, v in row.items() if k in COLUMNS})
+        write_rows(self.path, self.rows)
         if self._tb is not None:
             step = int(row["env_steps"])
             for k, v in row.items():
@@ -50,8 +45,7 @@ class MetricsLogger:
                     self._tb.add_scalar(k, v, step)
 
     def close(self) -> None:
-        """Flush and close both outputs."""
-        self._file.close()
+        """Flush and close the TensorBoard writer."""
         if self._tb is not None:
             self._tb.close()
 
@@ -71,11 +65,8 @@ def steps_to_reach(rows: list[dict[str, str]], threshold: float) -> int | None:
     return None
 
 
-def truncate_metrics(path: Path, keep_iterations: int) -> None:
-    """Keep only the rows of iterations ``< keep_iterations`` (atomically); no file, no-op."""
-    if not path.exists():
-        return
-    rows = [r for r in read_metrics(path) if int(r["iteration"]) < keep_iterations]
+def write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Write ``rows`` as ``metrics.csv`` (header ``COLUMNS``) atomically."""
 
     def write(tmp: Path) -> None:
         with open(tmp, "w", newline="") as f:
@@ -84,3 +75,9 @@ def truncate_metrics(path: Path, keep_iterations: int) -> None:
             writer.writerows(rows)
 
     write_atomic(path, write)
+
+
+def truncate_metrics(path: Path, keep_iterations: int) -> None:
+    """Keep only the rows of iterations ``< keep_iterations``; no file, no-op."""
+    if path.exists():
+        write_rows(path, [r for r in read_metrics(path) if int(r["iteration"]) < keep_iterations])

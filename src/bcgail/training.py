@@ -16,7 +16,7 @@ import torch
 
 from bcgail.algos.bc import BCConfig, split_train_val, train_bc
 from bcgail.algos.registry import METHODS, Method
-from bcgail.atomic import can_create, write_json_atomic
+from bcgail.atomic import can_create, write_atomic, write_json_atomic
 from bcgail.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
 from bcgail.config import TrainConfig
 from bcgail.data.demonstrations import Demonstrations, check_fits_env, load_demos
@@ -252,8 +252,11 @@ def _run_bc(cfg: TrainConfig, demos: Demonstrations | None, generator: torch.Gen
     train_bc(agent.policy, obs, demos.actions, train_rows, val_rows,
              BCConfig(cfg.bc_epochs, cfg.bc_batch, cfg.bc_lr, cfg.max_grad_norm,
                       cfg.bc_patience), generator, on_epoch)
-    with open(out / "bc_history.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=["epoch", "train_loss", "val_loss"])
-        writer.writeheader()
-        writer.writerows(history)
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=["epoch", "train_loss", "val_loss"])
+            writer.writeheader()
+            writer.writerows(history)
+
+    write_atomic(out / "bc_history.csv", write)
     return agent

@@ -9,6 +9,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 
 from bcgail import training
 from bcgail.config import TrainConfig
@@ -66,14 +67,23 @@ def test_discrete_actions_on_cartpole(algo: str, tmp_path: Path, cartpole_demos_
     assert final["return_mean"] >= 8
 
 
-def test_same_seed_same_curve(tmp_path: Path, pendulum_demos_file: Path) -> None:
+def test_same_seed_same_curve_and_weights(tmp_path: Path, pendulum_demos_file: Path) -> None:
     kwargs = dict(algo="bc-gail", env="Pendulum-v1", demos=str(pendulum_demos_file), steps=2048)
-    _, a = run(tmp_path / "a", **kwargs)
-    _, b = run(tmp_path / "b", **kwargs)
+    final_a, a = run(tmp_path / "a", **kwargs)
+    final_b, b = run(tmp_path / "b", **kwargs)
+    _, c = run(tmp_path / "c", **{**kwargs, "seed": 1})
     drop = {"steps_per_s", "time_collect", "time_reward", "time_update", "wall_time"}
-    strip = [{k: v for k, v in r.items() if k not in drop} for r in read_metrics(a / "metrics.csv")]
-    assert strip == [{k: v for k, v in r.items() if k not in drop}
-                     for r in read_metrics(b / "metrics.csv")]
+
+    def curve(run_dir: Path) -> list[dict[str, str]]:
+        return [{k: v for k, v in r.items() if k not in drop}
+                for r in read_metrics(run_dir / "metrics.csv")]
+
+    assert curve(a) == curve(b)
+    assert curve(a) != curve(c)  # the seed matters
+    assert final_a["returns"] == final_b["returns"]
+    wa = torch.load(a / "policy.pt", weights_only=True)["policy"]
+    wb = torch.load(b / "policy.pt", weights_only=True)["policy"]
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
 
 
 def test_truncation_bootstraps_from_the_final_observation() -> None:
