@@ -80,7 +80,12 @@ def build_parser() -> argparse.ArgumentParser:
     demos = sub.add_parser("demos", help="make and inspect demonstrations").add_subparsers(
         dest="action", required=True, parser_class=_Parser)
     dc = demos.add_parser("collect", help="roll an expert out into a demonstrations file")
-    dc.add_argument("--expert", required=True, help="directory of `bcgail expert train`")
+    src = dc.add_mutually_exclusive_group(required=True)
+    src.add_argument("--expert", help="directory of `bcgail expert train`")
+    src.add_argument("--sb3", help="a Stable-Baselines3 model .zip (needs the sb3 extra; "
+                                   "SB3 zips hold pickles: use only files you trust)")
+    dc.add_argument("--algo", default=None,
+                    help="the SB3 class of --sb3: PPO, SAC, A2C, TD3, DDPG or DQN")
     dc.add_argument("--env", required=True, help="gymnasium id the expert acts in")
     dc.add_argument("--episodes", type=_int, required=True, help="whole episodes to record")
     dc.add_argument("--out", required=True, help="new .npz file")
@@ -88,6 +93,16 @@ def build_parser() -> argparse.ArgumentParser:
     dc.add_argument("--stochastic", action="store_true",
                     help="sample actions instead of taking the mean")
     dc.add_argument("--random-episodes", type=_int, default=20,
+                    help="episodes of a random policy for the score's lower anchor (%(default)s)")
+    dm = demos.add_parser("import", help="convert another tool's demonstrations to our format")
+    src = dm.add_mutually_exclusive_group(required=True)
+    src.add_argument("--minari", help="a local Minari dataset id or folder (minari extra)")
+    src.add_argument("--imitation", help="a folder saved by imitation.data.serialize.save "
+                                         "(imitation extra)")
+    dm.add_argument("--env", default=None,
+                    help="gymnasium id (default: the dataset's, for Minari)")
+    dm.add_argument("--out", required=True, help="new .npz file")
+    dm.add_argument("--random-episodes", type=_int, default=20,
                     help="episodes of a random policy for the score's lower anchor (%(default)s)")
     di = demos.add_parser("info", help="print what a demonstrations file holds")
     di.add_argument("file", help="a .npz demonstrations file")
@@ -213,32 +228,78 @@ def cmd_train(args: argparse.Namespace, algo: str) -> int:
     return 0
 
 
-def cmd_demos_collect(args: argparse.Namespace) -> int:
-    """``bcgail demos collect``."""
-    from bcgail.data.demonstrations import save_demos
-    from bcgail.envs import check_env_id
-    from bcgail.experts.collect import collect_demos, load_expert
-
-    check_env_id(args.env)
-    out = Path(args.out)
+def _check_new_file(out: Path) -> None:
     if out.exists():
         raise UserError(f"--out {out} already exists; pass a new file name or delete it")
     if not can_create(out):
         raise UserError(f"cannot create {out} (no write permission or a file in the way); "
                         "pass an --out in a writable directory")
+
+
+def _report_written(demos, out: Path) -> None:  # type: ignore[no-untyped-def]
+    s = demos.summary()
+    line = (f"wrote {out}: {s['episodes']} episodes, {s['transitions']} transitions, return "
+            f"{s['return']['mean']:.1f} +- {s['return']['std']:.1f}")
+    if s["random_return"]:
+        line += f" (random {s['random_return']['mean']:.1f})"
+    print(line)
+
+
+def cmd_demos_collect(args: argparse.Namespace) -> int:
+    """``bcgail demos collect``: from one of our experts or from an SB3 model."""
+    from bcgail.data.demonstrations import save_demos
+    from bcgail.envs import check_env_id, make_env
+    from bcgail.experts.collect import collect_demos, load_expert, record_demos
+
+    check_env_id(args.env)
+    out = Path(args.out)
+    _check_new_file(out)
     if args.episodes < 1 or args.random_episodes < 1:
         raise UserError("--episodes and --random-episodes must be positive")
-    agent, config = load_expert(args.expert)
-    if config.get("env") not in (None, args.env):
-        raise UserError(f"the expert was trained on {config['env']}, not {args.env}; "
-                        f"pass --env {config['env']}")
-    demos = collect_demos(agent, args.env, args.episodes, args.seed, not args.stochastic,
-                          args.random_episodes, {"expert": str(args.expert)})
+    if args.sb3 is not None:
+        from bcgail.data.importers import sb3_actor
+
+        if args.algo is None:
+            raise UserError("--sb3 needs --algo (PPO, SAC, A2C, TD3, DDPG or DQN)")
+        env = make_env(args.env)
+        act = sb3_actor(args.sb3, args.algo, env, not args.stochastic)
+        demos = record_demos(args.env, act, args.episodes, args.seed,
+                             {"kind": "sb3", "model": str(args.sb3), "algo": args.algo,
+                              "deterministic": not args.stochastic}, args.random_episodes)
+    else:
+        if args.algo is not None:
+            raise UserError("--algo applies to --sb3 only; drop it")
+        agent, config = load_expert(args.expert)
+        if config.get("env") not in (None, args.env):
+            raise UserError(f"the expert was trained on {config['env']}, not {args.env}; "
+                            f"pass --env {config['env']}")
+        demos = collect_demos(agent, args.env, args.episodes, args.seed, not args.stochastic,
+                              args.random_episodes, {"expert": str(args.expert)})
     save_demos(demos, out)
-    s = demos.summary()
-    print(f"wrote {out}: {s['episodes']} episodes, {s['transitions']} transitions, return "
-          f"{s['return']['mean']:.1f} +- {s['return']['std']:.1f} (random "
-          f"{s['random_return']['mean']:.1f})")
+    _report_written(demos, out)
+    return 0
+
+
+def cmd_demos_import(args: argparse.Namespace) -> int:
+    """``bcgail demos import``: Minari or imitation data into our format."""
+    from bcgail.data.demonstrations import save_demos
+    from bcgail.data.importers import from_imitation, from_minari
+    from bcgail.envs import check_env_id
+
+    out = Path(args.out)
+    _check_new_file(out)
+    if args.random_episodes < 1:
+        raise UserError("--random-episodes must be positive")
+    if args.env is not None:
+        check_env_id(args.env)
+    if args.minari is not None:
+        demos = from_minari(args.minari, args.env, args.random_episodes)
+    else:
+        if args.env is None:
+            raise UserError("--imitation needs --env (its files do not name the environment)")
+        demos = from_imitation(args.imitation, args.env, args.random_episodes)
+    save_demos(demos, out)
+    _report_written(demos, out)
     return 0
 
 
@@ -302,7 +363,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "expert":
             return cmd_train(args, "ppo")
         if args.command == "demos":
-            return cmd_demos_collect(args) if args.action == "collect" else cmd_demos_info(args)
+            return {"collect": cmd_demos_collect, "import": cmd_demos_import,
+                    "info": cmd_demos_info}[args.action](args)
         if args.command == "train":
             return cmd_train(args, args.algo)
         if args.command == "eval":

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from bcgail.data.demonstrations import Demonstrations, describe_space
@@ -30,44 +32,53 @@ def load_expert(expert_dir: str | Path) -> tuple[Agent, dict[str, Any]]:
     return Agent.load(expert_dir / "policy.pt"), config
 
 
-def collect_demos(agent: Agent, env_id: str, episodes: int, seed: int = 0,
-                  deterministic: bool = True, random_episodes: int = 20,
-                  source: dict[str, Any] | None = None) -> Demonstrations:
-    """Roll ``agent`` out for ``episodes`` whole episodes and record every transition.
+def record_demos(env_id: str, act: Callable[[np.ndarray], Any], episodes: int, seed: int,
+                 source: dict[str, Any], random_episodes: int = 20) -> Demonstrations:
+    """Play ``episodes`` episodes of ``act(obs) -> action`` on ``env_id`` and record them.
 
-    Actions are stored as executed (clipped to the bounds). Deterministic (mean) actions
-    by default, the usual choice for demonstrations. The metadata carries the mean and
-    std return of these episodes (the expert anchor) and of ``random_episodes`` episodes of
-    a uniform-random policy (the random anchor).
+    Episode ``k`` resets with seed ``seed + k``. Actions are stored as executed. The
+    metadata carries the mean and std return of these episodes (the expert anchor) and of
+    ``random_episodes`` episodes of a uniform-random policy (the random anchor).
     """
-    if episodes < 1:
-        raise UserError(f"--episodes must be positive, got {episodes}")
+    if episodes < 1 or random_episodes < 1:
+        raise UserError("--episodes and --random-episodes must be positive")
     env = make_env(env_id)
-    if agent.obs_shape != tuple(env.observation_space.shape):
-        raise UserError(f"the expert observes shape {agent.obs_shape} but {env_id} gives "
-                        f"{env.observation_space.shape}; pass the env the expert was trained on")
+    discrete = isinstance(env.action_space, gym.spaces.Discrete)
     obs_rows: list[np.ndarray] = []
-    act_rows: list = []
+    act_rows: list[Any] = []
 
-    def record(obs: np.ndarray, action) -> None:  # type: ignore[no-untyped-def]
+    def record(obs: np.ndarray, action: Any) -> None:
         obs_rows.append(np.asarray(obs, dtype=np.float32))
-        act_rows.append(action)
+        act_rows.append(int(action) if discrete else
+                        np.asarray(action, np.float32).reshape(env.action_space.shape))
 
-    act = agent_actor(agent, env, np.random.default_rng(seed), deterministic)
     result, terminated = run_episodes(env, act, episodes, seed, record)
-    lengths, returns = result.lengths, result.returns
-    rand = random_returns(env_id, random_episodes)
     meta = {
         "env_id": env_id,
         "observation_space": describe_space(env.observation_space),
         "action_space": describe_space(env.action_space),
-        "source": {"kind": "bcgail-expert", "deterministic": deterministic, "seed": seed,
-                   **(source or {})},
-        "expert_return": {"mean": float(np.mean(returns)), "std": float(np.std(returns)),
-                          "episodes": episodes},
-        "random_return": {"mean": rand.mean, "std": rand.std, "episodes": random_episodes},
+        "source": {"seed": seed, **source},
+        "expert_return": {"mean": result.mean, "std": result.std, "episodes": episodes},
     }
     env.close()
-    actions = np.asarray(act_rows, dtype=np.int64 if agent.policy.discrete else np.float32)
-    return Demonstrations(np.stack(obs_rows), actions, np.asarray(lengths, np.int64),
-                          np.asarray(returns, np.float64), np.asarray(terminated, bool), meta)
+    rand = random_returns(env_id, random_episodes)
+    meta["random_return"] = {"mean": rand.mean, "std": rand.std, "episodes": random_episodes}
+    actions = np.asarray(act_rows, dtype=np.int64 if discrete else np.float32)
+    return Demonstrations(np.stack(obs_rows), actions, np.asarray(result.lengths, np.int64),
+                          np.asarray(result.returns, np.float64),
+                          np.asarray(terminated, bool), meta)
+
+
+def collect_demos(agent: Agent, env_id: str, episodes: int, seed: int = 0,
+                  deterministic: bool = True, random_episodes: int = 20,
+                  source: dict[str, Any] | None = None) -> Demonstrations:
+    """Roll one of our agents out for ``episodes`` whole episodes (mean actions by default,
+    the usual choice for demonstrations)."""
+    env = make_env(env_id)
+    if agent.obs_shape != tuple(env.observation_space.shape):
+        raise UserError(f"the expert observes shape {agent.obs_shape} but {env_id} gives "
+                        f"{env.observation_space.shape}; pass the env the expert was trained on")
+    act = agent_actor(agent, env, np.random.default_rng(seed), deterministic)
+    return record_demos(env_id, act, episodes, seed,
+                        {"kind": "bcgail-expert", "deterministic": deterministic,
+                         **(source or {})}, random_episodes)
