@@ -12,7 +12,7 @@ from typing import Any, NoReturn
 
 from bcgail.algos.registry import METHODS
 from bcgail.atomic import can_create
-from bcgail.config import PAPER_BUDGETS, TrainConfig
+from bcgail.config import LEARNERS, PAPER_BUDGETS, TrainConfig
 from bcgail.errors import NumericalError, UserError
 
 
@@ -40,7 +40,10 @@ def _float(text: str) -> float:
 
 def _add_learner_options(p: argparse.ArgumentParser) -> None:
     d = TrainConfig()
-    g = p.add_argument_group("learner (PPO; defaults are the paper's MuJoCo settings)")
+    g = p.add_argument_group("learner (defaults are the paper's PPO settings for MuJoCo)")
+    g.add_argument("--learner", default=d.learner, choices=LEARNERS,
+                   help="policy-gradient learner; a2c and reinforce take one pass per rollout "
+                        "and reinforce uses Monte-Carlo returns (%(default)s)")
     g.add_argument("--n-envs", type=_int, default=d.n_envs, help="parallel envs (%(default)s)")
     g.add_argument("--n-steps", type=_int, default=d.n_steps,
                    help="steps per env per iteration (%(default)s)")
@@ -136,6 +139,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="discriminator epochs per warm-up iteration (%(default)s)")
     g.add_argument("--disc-epochs", type=_int, default=d.disc_epochs,
                    help="discriminator epochs per iteration afterwards (%(default)s)")
+    g.add_argument("--frozen-discriminator", action="store_true",
+                   help="ablation (bc-gail): never train the discriminator; alpha 0.5 unless "
+                        "--alpha is given")
+    g = tr.add_argument_group("RED reward (red, sail)")
+    g.add_argument("--red-sigma", type=_float, default=d.red_sigma,
+                   help="sigma of exp(-sigma ||f - f_hat||^2) (%(default)s)")
+    g.add_argument("--red-out-dim", type=_int, default=d.red_out_dim,
+                   help="output size of the RED nets; the original RED uses 128 (%(default)s)")
     g = tr.add_argument_group("supervised BC (bc)")
     g.add_argument("--bc-epochs", type=_int, default=d.bc_epochs,
                    help="maximum epochs (%(default)s)")

@@ -13,6 +13,9 @@ PAPER_BUDGETS = {"Hopper-v5": 1_000_000, "Reacher-v5": 2_000_000, "Ant-v5": 3_00
                  "HalfCheetah-v5": 3_000_000, "Walker2d-v5": 3_000_000}
 
 
+LEARNERS = ("ppo", "a2c", "reinforce")
+
+
 @dataclass
 class TrainConfig:
     """Every setting of a run. Defaults are the paper's MuJoCo settings (method.md)."""
@@ -23,7 +26,8 @@ class TrainConfig:
     n_demos: int = 4
     steps: int = 1_000_000
     seed: int = 0
-    # learner (PPO)
+    # learner: ppo, a2c or reinforce (defaults: the paper's PPO settings)
+    learner: str = "ppo"
     n_envs: int = 8
     n_steps: int = 2048
     epochs: int = 10
@@ -52,6 +56,12 @@ class TrainConfig:
     disc_warmup_iterations: int = 10
     disc_warmup_epochs: int = 100
     disc_epochs: int = 5
+    frozen_discriminator: bool = False
+    # RED (red, sail)
+    red_hidden: int = 100
+    red_out_dim: int = 1
+    red_sigma: float = 1000.0
+    red_epochs: int = 100
     # supervised BC (algo bc)
     bc_epochs: int = 1000
     bc_lr: float = 3e-4
@@ -88,12 +98,16 @@ class TrainConfig:
         """Raise :class:`UserError` for any out-of-range value."""
         positive = ["n_demos", "steps", "n_envs", "n_steps", "epochs", "minibatches",
                     "bc_batch", "disc_hidden", "disc_batch", "disc_epochs", "bc_epochs",
-                    "bc_patience", "eval_episodes", "disc_warmup_epochs"]
+                    "bc_patience", "eval_episodes", "disc_warmup_epochs", "red_hidden",
+                    "red_out_dim", "red_epochs"]
         for name in positive:
             value = getattr(self, name)
             if value <= 0:
                 raise UserError(f"--{name.replace('_', '-')} must be positive, got {value}")
-        for name in ("lr", "disc_lr", "bc_lr", "clip", "max_grad_norm"):
+        if self.learner not in LEARNERS:
+            raise UserError(f"unknown learner {self.learner!r}; choose one of "
+                            f"{', '.join(LEARNERS)}")
+        for name in ("lr", "disc_lr", "bc_lr", "clip", "max_grad_norm", "red_sigma"):
             value = getattr(self, name)
             if not value > 0 or not math.isfinite(value):
                 raise UserError(f"--{name.replace('_', '-')} must be a positive number, got {value}")

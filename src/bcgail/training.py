@@ -24,12 +24,15 @@ from bcgail.envs import make_env, make_vec_env
 from bcgail.errors import UserError
 from bcgail.evaluation import EvalResult, evaluate, normalized_score
 from bcgail.learners.loop import LoopSettings, OnPolicyLoop
-from bcgail.learners.ppo import PPO, PPOConfig
+from bcgail.learners.base import LearnerConfig
+from bcgail.learners.policy_gradient import make_policy_gradient
+from bcgail.learners.ppo import make_ppo
 from bcgail.metrics import MetricsLogger, truncate_metrics
 from bcgail.nets.agent import Agent
 from bcgail.nets.policy import space_dims
 from bcgail.rewards.base import EnvReward
 from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
+from bcgail.rewards.red import RED, SAIL, REDConfig
 from bcgail.schedules import AlphaSchedule, Constant, HalfLife, HalfLifeSteps
 from bcgail.shipped import shipped_demos
 
@@ -107,9 +110,24 @@ def prepare(config: TrainConfig, out: str | Path) -> Prepared:
     method = method_for(config.algo)
     if config.alpha is not None and not method.bc_term:
         raise UserError(f"--alpha applies to bc-gail only, not {config.algo}; drop --alpha")
+    if config.frozen_discriminator:
+        if config.algo != "bc-gail":
+            raise UserError(f"--frozen-discriminator applies to bc-gail only, not {config.algo}")
+        # The ablation of method.md 3: random rewards and alpha held at 0.5 unless given.
+        config.alpha = 0.5 if config.alpha is None else config.alpha
+    if method.supervised and config.learner != "ppo":
+        raise UserError("--learner does not apply to bc (supervised, no policy gradient)")
+    if config.learner != "ppo":
+        # A2C and REINFORCE are on-policy: one pass over each rollout.
+        config.epochs = 1
+    if config.learner == "reinforce":
+        config.gae_lambda = 1.0  # Monte-Carlo returns minus the baseline, no GAE
     if method.reward == "env":
         # An RL expert keeps adapting its filter; only imitation freezes it (method.md 2).
         config.freeze_obs_norm_at = None
+    if method.pretrain_bc:
+        # The filter is fitted to the expert states for BC and kept for GAIL (see _run_loop).
+        config.freeze_obs_norm_at = 0
     env = make_env(config.env)
     demos = None
     if method.needs_demos:
@@ -194,19 +212,17 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
     envs = make_vec_env(cfg.env, cfg.n_envs, cfg.seed)
     agent = Agent.for_spaces(envs.single_observation_space, envs.single_action_space,
                              shared=cfg.shared_trunk)
-    learner = PPO(agent.policy, PPOConfig(cfg.lr, cfg.epochs, cfg.minibatches, cfg.clip,
-                                          cfg.value_coef, cfg.entropy_coef, cfg.max_grad_norm),
-                  generator)
-    if method.reward == "gail":
-        obs_dim, act_dim, discrete = space_dims(envs.single_observation_space,
-                                                envs.single_action_space)
-        reward_model: Any = GAILDiscriminator(
-            obs_dim, act_dim, discrete,
-            DiscriminatorConfig(cfg.disc_hidden, cfg.disc_lr, cfg.disc_batch, cfg.grad_penalty,
-                                cfg.disc_warmup_iterations, cfg.disc_warmup_epochs,
-                                cfg.disc_epochs), generator)
+    if method.pretrain_bc and checkpoint is None:
+        assert demos is not None
+        _fit_bc(cfg, agent, demos, generator, out)  # a resumed run has these weights already
+    learner_config = LearnerConfig(cfg.lr, cfg.epochs, cfg.minibatches, cfg.value_coef,
+                                   cfg.entropy_coef, cfg.max_grad_norm)
+    if cfg.learner == "ppo":
+        learner = make_ppo(agent.policy, learner_config, generator, cfg.clip)
     else:
-        reward_model = EnvReward()
+        learner = make_policy_gradient(cfg.learner, agent.policy, learner_config, generator)
+    reward_model = make_reward_model(cfg, method, envs.single_observation_space,
+                                     envs.single_action_space, generator)
     expert = (demos.observations, demos.actions) if demos is not None else None
     settings = LoopSettings(cfg.iterations, cfg.n_steps, cfg.gamma, cfg.gae_lambda,
                             cfg.normalize_reward, cfg.freeze_obs_norm_at, cfg.bc_batch)
@@ -227,31 +243,57 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
     return agent, loop.env_steps
 
 
-def _run_bc(cfg: TrainConfig, demos: Demonstrations | None, generator: torch.Generator,
-            logger: MetricsLogger, on_iteration: Callable[[dict[str, Any]], None] | None,
-            out: Path) -> Agent:
-    assert demos is not None
-    agent = Agent.for_spaces(*_spaces(cfg.env), shared=cfg.shared_trunk)
+def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
+                      action_space: Any, generator: torch.Generator) -> Any:
+    """The reward model a method names, built from the run's settings."""
+    obs_dim, act_dim, discrete = space_dims(observation_space, action_space)
+
+    def discriminator() -> GAILDiscriminator:
+        return GAILDiscriminator(
+            obs_dim, act_dim, discrete,
+            DiscriminatorConfig(cfg.disc_hidden, cfg.disc_lr, cfg.disc_batch, cfg.grad_penalty,
+                                cfg.disc_warmup_iterations, cfg.disc_warmup_epochs,
+                                cfg.disc_epochs), generator,
+            trainable=not cfg.frozen_discriminator)
+
+    def red() -> RED:
+        return RED(obs_dim, act_dim, discrete,
+                   REDConfig(cfg.red_hidden, cfg.red_out_dim, cfg.red_sigma,
+                             epochs=cfg.red_epochs), generator)
+
+    if method.reward == "gail":
+        return discriminator()
+    if method.reward == "red":
+        return red()
+    if method.reward == "sail":
+        return SAIL(discriminator(), red())
+    return EnvReward()
+
+
+def _fit_bc(cfg: TrainConfig, agent: Agent, demos: Demonstrations, generator: torch.Generator,
+            out: Path, on_epoch: Callable[[dict[str, float]], None] | None = None) -> None:
+    """Supervised BC of ``agent`` on ``demos``; writes ``bc_history.csv``.
+
+    BC never sees its own states, so the filter is fitted to the training demos and then
+    frozen: the policy acts with exactly the transform it was trained on (and, for
+    bc-pretrain-gail, keeps it for the GAIL phase).
+    """
     train_rows, val_rows = split_train_val(demos.n_episodes, demos.episode_lengths,
                                            cfg.bc_val_fraction)
-    # Pure BC never sees its own states, so the filter is fitted to the training demos
-    # and then frozen: the policy acts with exactly the transform it was trained on.
     agent.normalizer.update(demos.observations[train_rows])
     agent.normalizer.frozen = True
     obs = agent.normalize_flat(demos.observations)
     history: list[dict[str, float]] = []
 
-    def on_epoch(rec: dict[str, float]) -> None:
+    def record(rec: dict[str, float]) -> None:
         history.append(rec)
-        row = {"iteration": rec["epoch"], "env_steps": 0, "bc_loss": rec["train_loss"],
-               "alpha": 1.0}
-        logger.log(row)
-        if on_iteration is not None:
-            on_iteration({**row, "val_loss": rec["val_loss"]})
+        if on_epoch is not None:
+            on_epoch(rec)
 
     train_bc(agent.policy, obs, demos.actions, train_rows, val_rows,
              BCConfig(cfg.bc_epochs, cfg.bc_batch, cfg.bc_lr, cfg.max_grad_norm,
-                      cfg.bc_patience), generator, on_epoch)
+                      cfg.bc_patience), generator, record)
+
     def write(tmp: Path) -> None:
         with open(tmp, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=["epoch", "train_loss", "val_loss"])
@@ -259,4 +301,20 @@ def _run_bc(cfg: TrainConfig, demos: Demonstrations | None, generator: torch.Gen
             writer.writerows(history)
 
     write_atomic(out / "bc_history.csv", write)
+
+
+def _run_bc(cfg: TrainConfig, demos: Demonstrations | None, generator: torch.Generator,
+            logger: MetricsLogger, on_iteration: Callable[[dict[str, Any]], None] | None,
+            out: Path) -> Agent:
+    assert demos is not None
+    agent = Agent.for_spaces(*_spaces(cfg.env), shared=cfg.shared_trunk)
+
+    def on_epoch(rec: dict[str, float]) -> None:
+        row = {"iteration": rec["epoch"], "env_steps": 0, "bc_loss": rec["train_loss"],
+               "alpha": 1.0}
+        logger.log(row)
+        if on_iteration is not None:
+            on_iteration({**row, "val_loss": rec["val_loss"]})
+
+    _fit_bc(cfg, agent, demos, generator, out, on_epoch)
     return agent

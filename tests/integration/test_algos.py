@@ -29,7 +29,8 @@ def run(tmp_path: Path, **kwargs) -> tuple[dict, Path]:
     return final, out
 
 
-@pytest.mark.parametrize("algo", ["ppo", "bc", "gail", "bc-gail"])
+@pytest.mark.parametrize("algo", ["ppo", "bc", "gail", "bc-gail", "bc-pretrain-gail", "red",
+                                  "sail"])
 def test_each_algo_runs_on_pendulum(algo: str, tmp_path: Path, pendulum_demos_file: Path
                                     ) -> None:
     final, out = run(tmp_path, algo=algo, env="Pendulum-v1", demos=str(pendulum_demos_file),
@@ -59,7 +60,42 @@ def test_each_algo_runs_on_pendulum(algo: str, tmp_path: Path, pendulum_demos_fi
     Agent.load(out / "policy.pt")  # weights only, loads back
 
 
-@pytest.mark.parametrize("algo", ["bc", "gail", "bc-gail"])
+@pytest.mark.parametrize("learner", ["ppo", "a2c", "reinforce"])
+@pytest.mark.parametrize("algo", ["ppo", "gail", "bc-gail", "bc-pretrain-gail", "red", "sail"])
+def test_every_algo_with_every_learner(algo: str, learner: str, tmp_path: Path,
+                                       pendulum_demos_file: Path) -> None:
+    final, out = run(tmp_path, algo=algo, learner=learner, env="Pendulum-v1",
+                     demos=str(pendulum_demos_file), n_demos=2, steps=2048)
+    rows = read_metrics(out / "metrics.csv")
+    assert [int(r["env_steps"]) for r in rows] == [1024, 2048]
+    assert all(math.isfinite(float(r["policy_loss"])) for r in rows)
+    config = json.loads((out / "config.json").read_text())
+    assert config["learner"] == learner
+    if learner != "ppo":
+        assert config["epochs"] == 1 and rows[0]["approx_kl"] == ""
+    assert config["gae_lambda"] == (1.0 if learner == "reinforce" else 0.95)
+    if algo == "bc-gail":
+        assert float(rows[0]["bc_loss"]) > -10 and float(rows[0]["alpha"]) == 1.0
+    assert math.isfinite(final["return_mean"])
+
+
+def test_bc_pretrain_gail_starts_from_bc_weights_and_keeps_the_filter(
+        tmp_path: Path, pendulum_demos_file: Path) -> None:
+    _, out = run(tmp_path, algo="bc-pretrain-gail", env="Pendulum-v1",
+                 demos=str(pendulum_demos_file), n_demos=3, steps=2048)
+    assert (out / "bc_history.csv").exists()
+    saved = torch.load(out / "policy.pt", weights_only=True)["obs_norm"]
+    # The filter holds the expert training states' statistics, never the agent's.
+    from bcgail.data.demonstrations import load_demos
+    from bcgail.algos.bc import split_train_val
+    demos = load_demos(pendulum_demos_file).first(3)
+    train_rows, _ = split_train_val(3, demos.episode_lengths, 0.3)
+    expected = demos.observations[train_rows].astype(np.float64).mean(0)
+    np.testing.assert_allclose(saved["mean"].numpy(), expected, rtol=1e-4, atol=1e-6)
+    assert saved["frozen"]
+
+
+@pytest.mark.parametrize("algo", ["bc", "gail", "bc-gail", "bc-pretrain-gail", "red", "sail"])
 def test_discrete_actions_on_cartpole(algo: str, tmp_path: Path, cartpole_demos_file: Path
                                       ) -> None:
     final, _ = run(tmp_path, algo=algo, env="CartPole-v1", demos=str(cartpole_demos_file),

@@ -84,3 +84,19 @@ def test_discriminator_loss_is_finite_bce() -> None:
     # a confident, wrong discriminator: finite (softplus), ~1e4 per term
     loss = discriminator_loss(-huge, huge)
     assert math.isfinite(float(loss)) and float(loss) == pytest.approx(2e4)
+
+
+def test_vanilla_policy_gradient_loss_by_hand() -> None:
+    from bcgail.learners.policy_gradient import pg_losses
+
+    policy = zero_mean_policy(1, 1)
+    obs = torch.zeros(2, 1)
+    actions = torch.tensor([[0.0], [1.0]])
+    v = policy.value(obs).detach()
+    batch = PolicyBatch(obs=obs, actions=actions, logp=torch.zeros(2), values=v,
+                        advantages=torch.tensor([2.0, -1.0]), returns=v + 1.0)
+    terms = pg_losses(policy, batch)
+    # log N(0 | 0, 1) = -0.5 log 2pi ; log N(1 | 0, 1) = -0.5 - 0.5 log 2pi
+    l0, l1 = -0.5 * math.log(2 * math.pi), -0.5 - 0.5 * math.log(2 * math.pi)
+    assert terms["policy"].item() == pytest.approx(-(2.0 * l0 - 1.0 * l1) / 2, rel=1e-6)
+    assert terms["value"].item() == pytest.approx(0.5, rel=1e-6)

@@ -11,9 +11,11 @@ class Method:
 
     Attributes:
         name: the ``--algo`` value.
-        reward: ``"env"`` (environment reward) or ``"gail"`` (discriminator reward).
+        reward: ``"env"`` (environment reward), ``"gail"`` (discriminator), ``"red"``
+            (Random Expert Distillation), ``"sail"`` (discriminator x RED) or ``"none"``.
         bc_term: whether the policy loss carries the alpha-weighted BC term.
         supervised: pure supervised BC, no environment interaction while learning.
+        pretrain_bc: supervised BC first, then the loop from those weights.
         needs_demos: whether expert demonstrations are required.
         summary: one line for ``--help``.
     """
@@ -24,6 +26,7 @@ class Method:
     supervised: bool
     needs_demos: bool
     summary: str
+    pretrain_bc: bool = False
 
 
 METHODS: dict[str, Method] = {m.name: m for m in (
@@ -32,6 +35,11 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("gail", "gail", False, False, True, "GAIL: discriminator reward, PPO learner"),
     Method("bc-gail", "gail", True, False, True,
            "the paper's method: GAIL + BC term with alpha annealed from 1 to 0"),
+    Method("bc-pretrain-gail", "gail", False, False, True,
+           "BC (70/30 split, early stopping), then plain GAIL from those weights",
+           pretrain_bc=True),
+    Method("red", "red", False, False, True, "Random Expert Distillation reward, PPO learner"),
+    Method("sail", "sail", False, False, True, "reward D(s,a) * r_RED(s,a), PPO learner"),
 )}
 
 

@@ -136,11 +136,13 @@ class OnPolicyLoop:
         t1 = time.perf_counter()
 
         n = rollout.size
-        policy_pairs = Pairs(rollout.obs.reshape(n, -1), flat_actions(rollout.env_actions))
+        policy_pairs = Pairs(rollout.obs.reshape(n, -1), flat_actions(rollout.env_actions),
+                             rollout.raw_obs.reshape(n, -1))
         expert_pairs = None
         if self.expert is not None:
             # Same filter as the agent's own states, and it is not updated by them.
-            expert_pairs = Pairs(agent.normalize_flat(self.expert[0]), self.expert[1])
+            expert_pairs = Pairs(agent.normalize_flat(self.expert[0]), self.expert[1],
+                                 self.expert[0].reshape(len(self.expert[0]), -1))
         row: dict[str, Any] = dict(self.reward_model.update(policy_pairs, expert_pairs, j))
         rewards = self.reward_model.reward(policy_pairs, rollout.env_rewards.reshape(n))
         rewards = rewards.reshape(rollout.env_rewards.shape)

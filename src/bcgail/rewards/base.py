@@ -10,10 +10,16 @@ import numpy as np
 
 @dataclass
 class Pairs:
-    """Flat (state, action) pairs; states normalised with the agent's current filter."""
+    """Flat (state, action) pairs.
+
+    ``obs`` are normalised with the agent's current filter (what GAIL's discriminator
+    sees); ``raw_obs`` are the states as the environment gave them, for reward models that
+    keep a fixed transform of their own (RED).
+    """
 
     obs: np.ndarray
     actions: np.ndarray
+    raw_obs: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.obs.shape[0])

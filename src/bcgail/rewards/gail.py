@@ -89,8 +89,9 @@ class GAILDiscriminator:
         x_p, x_e = pairs_tensor(policy, self.n_actions), pairs_tensor(expert, self.n_actions)
         if not self.trainable:
             return self._accuracy(x_e, x_p)
-        bs = self.config.batch_size
-        n_batches = max(1, min(len(x_p), len(x_e)) // bs)
+        # Equal-sized expert and policy minibatches (the penalty mixes them row by row).
+        bs = min(self.config.batch_size, len(x_p), len(x_e))
+        n_batches = min(len(x_p), len(x_e)) // bs
         total = torch.zeros(())
         steps = 0
         for _ in range(self.epochs_at(iteration)):

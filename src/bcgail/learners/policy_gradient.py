@@ -1,0 +1,28 @@
+"""A2C and REINFORCE: the vanilla policy gradient ``-mean(log pi(a|s) * A)``.
+
+They share the minibatch loop and the extra-loss seam with PPO, so the BC term works on
+either. They differ only in the advantage the loop computes: A2C uses GAE with the run's
+lambda; REINFORCE the discounted Monte-Carlo return minus the value baseline (lambda = 1,
+no GAE), bootstrapped only where the rollout or a time limit cuts an episode.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from bcgail.learners.base import LearnerConfig, MinibatchLearner, PolicyBatch
+from bcgail.nets.policy import ActorCritic
+
+
+def pg_losses(policy: ActorCritic, mb: PolicyBatch) -> dict[str, torch.Tensor]:
+    """Named loss terms: ``policy = -mean(logp * A)``, ``value = 0.5 * mean((V - R)^2)``."""
+    logp, entropy = policy.log_prob_entropy(mb.obs, mb.actions)
+    v = policy.value(mb.obs)
+    return {"policy": -(logp * mb.advantages).mean(),
+            "value": 0.5 * ((v - mb.returns) ** 2).mean(), "entropy": entropy.mean()}
+
+
+def make_policy_gradient(name: str, policy: ActorCritic, config: LearnerConfig,
+                         generator: torch.Generator) -> MinibatchLearner:
+    """A2C (``name="a2c"``) or REINFORCE (``name="reinforce"``): one pass per rollout."""
+    return MinibatchLearner(name, policy, pg_losses, config, generator)
