@@ -96,8 +96,8 @@ def test_train_refuses_bad_input_and_writes_nothing(extra: list[str], fragment: 
 
 
 @pytest.mark.parametrize("make_bad, fragment", [
-    (lambda p: p.write_bytes(b""), "not a readable"),
-    (lambda p: p.write_bytes(b"garbage"), "not a readable"),
+    (lambda p: p.write_bytes(b""), "is empty"),
+    (lambda p: p.write_bytes(b"garbage"), "not an .npz"),
     (lambda p: p.mkdir(), "not a file"),
     (lambda p: None, "does not exist"),
 ])

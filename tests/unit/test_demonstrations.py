@@ -112,11 +112,13 @@ def test_load_refuses_pickled_objects_without_running_them(pendulum_demos_file: 
     assert not marker.exists()
 
 
-@pytest.mark.parametrize("content", [b"", b"not a zip at all", b"PK\x03\x04truncated"])
-def test_load_refuses_non_npz_bytes(tmp_path: Path, content: bytes) -> None:
+@pytest.mark.parametrize("content, message", [(b"", "is empty"),
+                                              (b"not a zip at all", "not an .npz"),
+                                              (b"PK\x03\x04truncated", "not a readable")])
+def test_load_refuses_non_npz_bytes(tmp_path: Path, content: bytes, message: str) -> None:
     path = tmp_path / "junk.npz"
     path.write_bytes(content)
-    with pytest.raises(UserError, match="not a readable"):
+    with pytest.raises(UserError, match=message):
         load_demos(path)
 
 

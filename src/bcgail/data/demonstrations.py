@@ -201,6 +201,14 @@ def load_demos(path: str | Path) -> Demonstrations:
         raise UserError(f"demonstrations file {path} does not exist; check the path")
     if not path.is_file():
         raise UserError(f"{path} is not a file; pass a .npz demonstrations file")
+    with open(path, "rb") as f:
+        magic = f.read(4)
+    if not magic:
+        raise UserError(f"{path} is empty; pass a demonstrations .npz made by "
+                        "`bcgail demos collect`")
+    if magic != b"PK\x03\x04":
+        raise UserError(f"{path} is not an .npz (zip) file; pass a demonstrations .npz made "
+                        "by `bcgail demos collect`")
     try:
         with np.load(path, allow_pickle=False) as npz:
             missing = [k for k in (*ARRAY_KEYS, "metadata") if k not in npz.files]
