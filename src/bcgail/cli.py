@@ -45,6 +45,9 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
                    help="policy-gradient learner; a2c and reinforce take one pass per rollout "
                         "and reinforce uses Monte-Carlo returns (%(default)s)")
     g.add_argument("--n-envs", type=_int, default=d.n_envs, help="parallel envs (%(default)s)")
+    g.add_argument("--env-workers", type=_int, default=d.env_workers,
+                   help="worker processes that step the envs, 0 for none; a pure speed "
+                        "setting, results are identical (%(default)s)")
     g.add_argument("--n-steps", type=_int, default=d.n_steps,
                    help="steps per env per iteration (%(default)s)")
     g.add_argument("--epochs", type=_int, default=d.epochs, help="PPO epochs (%(default)s)")

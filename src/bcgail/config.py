@@ -29,6 +29,8 @@ class TrainConfig:
     # learner: ppo, a2c or reinforce (defaults: the paper's PPO settings)
     learner: str = "ppo"
     n_envs: int = 8
+    # worker processes stepping the envs (0: in this process); results are identical
+    env_workers: int = 0
     n_steps: int = 2048
     epochs: int = 10
     minibatches: int = 32
@@ -115,6 +117,11 @@ class TrainConfig:
             value = getattr(self, name)
             if not 0 <= value <= 1:
                 raise UserError(f"--{name.replace('_', '-')} must lie in [0, 1], got {value}")
+        if self.env_workers < 0:
+            raise UserError(f"--env-workers must be 0 or more, got {self.env_workers}")
+        if self.env_workers and self.n_envs % self.env_workers:
+            raise UserError(f"--n-envs {self.n_envs} must be a multiple of --env-workers "
+                            f"{self.env_workers}")
         if self.seed < 0:
             raise UserError(f"--seed must be non-negative, got {self.seed}")
         if self.alpha is not None and not 0 <= self.alpha <= 1:

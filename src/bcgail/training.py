@@ -209,7 +209,7 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
               rng: np.random.Generator, generator: torch.Generator, logger: MetricsLogger,
               on_iteration: Callable[[dict[str, Any]], None] | None, out: Path,
               checkpoint: dict[str, Any] | None) -> tuple[Agent, int]:
-    envs = make_vec_env(cfg.env, cfg.n_envs, cfg.seed)
+    envs = make_vec_env(cfg.env, cfg.n_envs, cfg.seed, cfg.env_workers)
     agent = Agent.for_spaces(envs.single_observation_space, envs.single_action_space,
                              shared=cfg.shared_trunk)
     if method.pretrain_bc and checkpoint is None:

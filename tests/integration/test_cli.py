@@ -82,6 +82,9 @@ BAD_TRAIN = [
     (["--lr", "abc"], "is not a number"),
     (["--env", "CartPole-v1"], "are for Pendulum-v1"),
     (["--unknown-flag"], "unrecognized arguments"),
+    (["--env-workers", "3"], "must be a multiple of --env-workers"),
+    (["--learner", "sgd"], "invalid choice"),
+    (["--algo", "gail", "--frozen-discriminator"], "applies to bc-gail only"),
 ]
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import gymnasium as gym
-from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
 
 from bcgail.errors import UserError
 
@@ -31,8 +31,12 @@ def make_env(env_id: str, seed: int | None = None) -> gym.Env:
     return env
 
 
-def make_vec_env(env_id: str, n: int, seed: int) -> SyncVectorEnv:
-    """``n`` copies of ``env_id`` stepped in this process, reset in the same step.
+def make_vec_env(env_id: str, n: int, seed: int, workers: int = 0) -> VectorEnv:
+    """``n`` copies of ``env_id``, reset in the same step that ends an episode.
+
+    ``workers = 0`` steps them in this process; ``workers = k > 0`` splits them over ``k``
+    subprocesses (each stepping ``n / k`` envs in turn), which pays when a step of the
+    simulator costs more than the pipe round trip, as MuJoCo's does.
 
     Call ``reset(seed=seed)`` before stepping; env ``i`` then starts from seed ``seed + i``.
 
@@ -41,8 +45,15 @@ def make_vec_env(env_id: str, n: int, seed: int) -> SyncVectorEnv:
     to bootstrap the value at a time-limit truncation.
     """
     check_env_id(env_id)
-    envs = SyncVectorEnv([lambda: gym.make(env_id) for _ in range(n)],
-                         autoreset_mode=AutoresetMode.SAME_STEP)
+    if workers <= 0:
+        envs: VectorEnv = SyncVectorEnv([lambda: gym.make(env_id) for _ in range(n)],
+                                        autoreset_mode=AutoresetMode.SAME_STEP)
+    else:
+        if n % workers:
+            raise UserError(f"--n-envs {n} must be a multiple of --env-workers {workers}")
+        from bcgail.envs.parallel import ParallelVectorEnv
+
+        envs = ParallelVectorEnv(env_id, n, workers)
     # Not reset here: the first reset (by the rollout collector) takes the seed.
     envs.action_space.seed(seed)
     return envs

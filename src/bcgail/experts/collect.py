@@ -18,17 +18,17 @@ from bcgail.nets.agent import Agent
 
 
 def load_expert(expert_dir: str | Path) -> tuple[Agent, dict[str, Any]]:
-    """The agent and config of a run directory written by ``bcgail expert train``."""
+    """The agent and config of a run directory (``bcgail expert train`` or ``train``)."""
     expert_dir = Path(expert_dir)
     if not expert_dir.is_dir():
-        raise UserError(f"--expert {expert_dir} is not a directory; pass the --out of "
-                        "`bcgail expert train`")
+        raise UserError(f"{expert_dir} is not a directory; pass the --out of "
+                        "`bcgail expert train` or `bcgail train`")
     config_path = expert_dir / "config.json"
     try:
         config = json.loads(config_path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise UserError(f"cannot read {config_path} ({exc}); pass a directory written by "
-                        "`bcgail expert train`") from None
+                        "`bcgail expert train` or `bcgail train`") from None
     return Agent.load(expert_dir / "policy.pt"), config
 
 
