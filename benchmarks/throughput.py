@@ -28,13 +28,13 @@ ANCHOR_PYTHON = Path(__file__).parent / "anchors" / ".venv" / "bin" / "python"
 ANCHOR_SCRIPT = Path(__file__).parent / "anchors" / "imitation_gail.py"
 
 
-def measure_env_only(n_envs: int, steps: int) -> dict:
+def measure_env_only(n_envs: int, steps: int, workers: int) -> dict:
     """Step ``n_envs`` Hopper-v5 copies with random actions, as the training loop does."""
     import numpy as np
 
     from bcgail.envs import make_vec_env
 
-    envs = make_vec_env("Hopper-v5", n_envs, seed=0)
+    envs = make_vec_env("Hopper-v5", n_envs, seed=0, workers=workers)
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
     low, high = envs.single_action_space.low, envs.single_action_space.high
@@ -42,10 +42,11 @@ def measure_env_only(n_envs: int, steps: int) -> dict:
     for _ in range(steps // n_envs):
         envs.step(rng.uniform(low, high, size=(n_envs, len(low))).astype(np.float32))
     elapsed = time.perf_counter() - start
+    envs.close()
     return {"steps_per_s": (steps // n_envs) * n_envs / elapsed}
 
 
-def measure_training(algo: str, n_envs: int, iterations: int) -> dict:
+def measure_training(algo: str, n_envs: int, iterations: int, workers: int) -> dict:
     """Run ``iterations`` iterations of ``algo`` end to end (updates, logging, checkpoints)."""
     import tempfile
 
@@ -55,7 +56,8 @@ def measure_training(algo: str, n_envs: int, iterations: int) -> dict:
     n_steps = 16384 // n_envs
     with tempfile.TemporaryDirectory() as d:
         config = TrainConfig(algo=algo, env="Hopper-v5", n_envs=n_envs, n_steps=n_steps,
-                             steps=iterations * n_envs * n_steps, eval_episodes=1)
+                             steps=iterations * n_envs * n_steps, eval_episodes=1,
+                             env_workers=workers)
         rows: list[dict] = []
         start = time.perf_counter()
         training.run(training.prepare(config, Path(d) / "run"), rows.append, tensorboard=False)
@@ -73,15 +75,15 @@ def measure_training(algo: str, n_envs: int, iterations: int) -> dict:
             "overhead_s": rows[-1]["wall_time"] - loop_time}
 
 
-def child(kind: str, algo: str, n_envs: int, iterations: int) -> None:
+def child(kind: str, algo: str, n_envs: int, iterations: int, workers: int) -> None:
     """Entry point of one measurement subprocess: prints one JSON line."""
     import torch
 
     torch.set_num_threads(1)
     if kind == "env":
-        out = measure_env_only(n_envs, iterations * 16384)
+        out = measure_env_only(n_envs, iterations * 16384, workers)
     else:
-        out = measure_training(algo, n_envs, iterations)
+        out = measure_training(algo, n_envs, iterations, workers)
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps(out))
 
@@ -100,17 +102,19 @@ def main() -> None:
                              "discriminator warm-up and steady state)")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--envs", default="1,8,16", help="env counts for the scaling table")
-    parser.add_argument("--child", nargs=4, metavar=("KIND", "ALGO", "N_ENVS", "ITERS"),
+    parser.add_argument("--child", nargs=5,
+                        metavar=("KIND", "ALGO", "N_ENVS", "ITERS", "WORKERS"),
                         help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        kind, algo, n_envs, iters = args.child
-        child(kind, algo, int(n_envs), int(iters))
+        kind, algo, n_envs, iters, workers = args.child
+        child(kind, algo, int(n_envs), int(iters), int(workers))
         return
 
     me = [str(Path(__file__).resolve())]
     contenders = [("env-only", ["env", "-", "8"]), ("ppo", ["train", "ppo", "8"]),
-                  ("gail", ["train", "gail", "8"]), ("bc-gail", ["train", "bc-gail", "8"])]
+                  ("gail", ["train", "gail", "8"]), ("bc-gail", ["train", "bc-gail", "8"]),
+                  ("env-only 2w", ["env", "-", "8"]), ("bc-gail 2w", ["train", "bc-gail", "8"])]
     results: dict[str, list[dict]] = {name: [] for name, _ in contenders}
     anchor = ANCHOR_PYTHON.exists()
     if anchor:
@@ -118,7 +122,8 @@ def main() -> None:
     for rep in range(args.repeats):
         for name, spec in contenders:
             iters = args.iterations if spec[0] == "train" else 2
-            results[name].append(spawn([*me, "--child", *spec, str(iters)]))
+            workers = "2" if name.endswith("2w") else "0"
+            results[name].append(spawn([*me, "--child", *spec, str(iters), workers]))
             print(f"repeat {rep + 1}/{args.repeats} {name}: "
                   f"{results[name][-1]['steps_per_s']:.0f} steps/s", file=sys.stderr)
         if anchor:
@@ -130,6 +135,7 @@ def main() -> None:
 
     env_rate = med("env-only")
     imit = med("imitation GAIL") if anchor else None
+    print("'2w': the envs stepped in 2 worker processes (--env-workers 2)")
     print(f"Hopper-v5, 8 envs x 2048 steps per iteration, {args.iterations} iterations per "
           f"training run, {args.repeats} repeats (median [min, max])")
     print(f"{'contender':<16}{'steps/s':>9}{'min':>8}{'max':>8}{'/env-only':>11}"
@@ -143,11 +149,11 @@ def main() -> None:
         print(f"imitation GAIL: not measured ({ANCHOR_PYTHON} does not exist; see "
               "benchmarks/anchors/README.md)")
     print("\nOne iteration (16384 steps), seconds: warm-up (first iterations) / steady (last)")
-    for name in ("ppo", "gail", "bc-gail"):
+    for name in ("ppo", "gail", "bc-gail", "bc-gail 2w"):
         w = {k: statistics.median(r["warmup"][k] for r in results[name]) for k in
              ("time_collect", "time_reward", "time_update")}
         st = {k: statistics.median(r["steady"][k] for r in results[name]) for k in w}
-        print(f"{name:<9} collect {w['time_collect']:.2f} / {st['time_collect']:.2f}   "
+        print(f"{name:<11} collect {w['time_collect']:.2f} / {st['time_collect']:.2f}   "
               f"reward+discriminator {w['time_reward']:.2f} / {st['time_reward']:.2f}   "
               f"policy update {w['time_update']:.2f} / {st['time_update']:.2f}   "
               f"logging+checkpoints {med(name, 'overhead_s') / args.iterations:.3f}")
@@ -156,8 +162,8 @@ def main() -> None:
     print(f"BC term (bc-gail update minus gail update): {bc:.2f} s per iteration")
     print("\nScaling with the number of envs (one repeat each; 16384 steps per iteration)")
     for n in [int(x) for x in args.envs.split(",")]:
-        env = spawn([*me, "--child", "env", "-", str(n), "1"])
-        train = spawn([*me, "--child", "train", "bc-gail", str(n), "3"])
+        env = spawn([*me, "--child", "env", "-", str(n), "1", "0"])
+        train = spawn([*me, "--child", "train", "bc-gail", str(n), "3", "0"])
         print(f"{n:>3} envs: env-only {env['steps_per_s']:.0f} steps/s, bc-gail "
               f"{train['steps_per_s']:.0f} steps/s (warm-up iterations)")
 
