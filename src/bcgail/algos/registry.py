@@ -42,7 +42,3 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("sail", "sail", False, False, True, "reward D(s,a) * r_RED(s,a), PPO learner"),
 )}
 
-
-def get_method(name: str) -> Method:
-    """The method called ``name``; raises ``KeyError`` for unknown names."""
-    return METHODS[name]
