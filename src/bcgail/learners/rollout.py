@@ -97,12 +97,11 @@ class RolloutCollector:
             done = term | trunc
             if done.any():
                 self._finish_episodes(r, t, done, trunc, info, policy)
-            if t > 0:
-                r.next_values[t - 1] = np.where(
-                    r.truncated[t - 1] | r.terminated[t - 1], r.next_values[t - 1], r.values[t])
-        last = policy.value(obs_n)
-        r.next_values[T - 1] = np.where(r.truncated[T - 1] | r.terminated[T - 1],
-                                        r.next_values[T - 1], last)
+        # Within an episode the next state's value is the next row's; at an episode end
+        # next_values already holds V(final obs) (truncation) or is masked (termination).
+        following = np.concatenate([r.values[1:], policy.value(obs_n)[None]])
+        ended = r.truncated | r.terminated
+        r.next_values = np.where(ended, r.next_values, following).astype(np.float32)
         return r
 
     def _finish_episodes(self, r: Rollout, t: int, done: np.ndarray, trunc: np.ndarray,
