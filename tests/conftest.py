@@ -4,12 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
-from bcgail.data.demonstrations import Demonstrations, describe_space, save_demos
-from bcgail.evaluation import random_returns, run_episodes
+from bcgail.data.demonstrations import Demonstrations, save_demos
+from bcgail.experts.collect import record_demos
 
 
 def cartpole_controller(obs: np.ndarray) -> int:
@@ -20,23 +19,7 @@ def cartpole_controller(obs: np.ndarray) -> int:
 
 def rollout_demos(env_id: str, policy, episodes: int, seed: int = 0) -> Demonstrations:
     """Record ``episodes`` episodes of ``policy(obs) -> action`` in our format."""
-    env = gym.make(env_id)
-    obs_rows: list = []
-    act_rows: list = []
-    result, terminated = run_episodes(
-        env, policy, episodes, seed,
-        lambda obs, a: (obs_rows.append(np.asarray(obs, np.float32)), act_rows.append(a)))
-    lengths, returns = result.lengths, result.returns
-    discrete = isinstance(env.action_space, gym.spaces.Discrete)
-    rand = random_returns(env_id, 5)
-    meta = {"env_id": env_id, "observation_space": describe_space(env.observation_space),
-            "action_space": describe_space(env.action_space), "source": {"kind": "test"},
-            "expert_return": {"mean": float(np.mean(returns)), "std": float(np.std(returns)),
-                              "episodes": episodes},
-            "random_return": {"mean": rand.mean, "std": rand.std, "episodes": 5}}
-    actions = np.asarray(act_rows, np.int64 if discrete else np.float32)
-    return Demonstrations(np.stack(obs_rows), actions, np.asarray(lengths, np.int64),
-                          np.asarray(returns, np.float64), np.asarray(terminated, bool), meta)
+    return record_demos(env_id, policy, episodes, seed, {"kind": "test"}, random_episodes=5)
 
 
 def pendulum_controller(obs: np.ndarray) -> np.ndarray:

@@ -15,11 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from bcgail.nets.mlp import mlp
 from bcgail.rewards.base import Pairs
-from bcgail.rewards.gail import GAILDiscriminator
+from bcgail.rewards.gail import GAILDiscriminator, pairs_tensor
 
 
 @dataclass
@@ -56,15 +55,9 @@ class RED:
     def inputs(self, pairs: Pairs) -> torch.Tensor:
         """(state, action) rows with the state standardised by the fixed expert statistics."""
         assert pairs.raw_obs is not None, "RED scores raw states"
-        obs = torch.as_tensor(pairs.raw_obs, dtype=torch.float32).reshape(len(pairs), -1)
         assert self.mean is not None and self.std is not None
-        obs = (obs - self.mean) / self.std
-        if self.n_actions is not None:
-            act = F.one_hot(torch.as_tensor(pairs.actions).long().reshape(-1),
-                            self.n_actions).float()
-        else:
-            act = torch.as_tensor(pairs.actions, dtype=torch.float32).reshape(len(pairs), -1)
-        return torch.cat([obs, act], dim=1)
+        raw = torch.as_tensor(pairs.raw_obs, dtype=torch.float32).reshape(len(pairs), -1)
+        return pairs_tensor(Pairs((raw - self.mean) / self.std, pairs.actions), self.n_actions)
 
     def fit(self, expert: Pairs) -> float:
         """Train the predictor on the expert pairs; return the final epoch's mean loss."""
