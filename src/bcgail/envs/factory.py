@@ -31,12 +31,25 @@ def make_env(env_id: str, seed: int | None = None) -> gym.Env:
     return env
 
 
-def make_vec_env(env_id: str, n: int, seed: int, workers: int = 0) -> VectorEnv:
+def local_vec_env(env_id: str, n: int, lean: bool = True) -> VectorEnv:
+    """``n`` copies stepped in this process: the lean locomotion env where it exists
+    (same results, about twice the speed), else gymnasium's ``SyncVectorEnv``."""
+    from bcgail.envs.locomotion import TASKS, LocomotionVectorEnv
+
+    if lean and env_id in TASKS:
+        return LocomotionVectorEnv(env_id, n)
+    return SyncVectorEnv([lambda: gym.make(env_id) for _ in range(n)],
+                         autoreset_mode=AutoresetMode.SAME_STEP)
+
+
+def make_vec_env(env_id: str, n: int, seed: int, workers: int = 0,
+                 lean: bool = True) -> VectorEnv:
     """``n`` copies of ``env_id``, reset in the same step that ends an episode.
 
     ``workers = 0`` steps them in this process; ``workers = k > 0`` splits them over ``k``
     subprocesses (each stepping ``n / k`` envs in turn), which pays when a step of the
-    simulator costs more than the pipe round trip, as MuJoCo's does.
+    simulator costs more than the pipe round trip, as MuJoCo's does. ``lean`` picks
+    :class:`bcgail.envs.locomotion.LocomotionVectorEnv` for the tasks it covers.
 
     Call ``reset(seed=seed)`` before stepping; env ``i`` then starts from seed ``seed + i``.
 
@@ -46,14 +59,13 @@ def make_vec_env(env_id: str, n: int, seed: int, workers: int = 0) -> VectorEnv:
     """
     check_env_id(env_id)
     if workers <= 0:
-        envs: VectorEnv = SyncVectorEnv([lambda: gym.make(env_id) for _ in range(n)],
-                                        autoreset_mode=AutoresetMode.SAME_STEP)
+        envs: VectorEnv = local_vec_env(env_id, n, lean)
     else:
         if n % workers:
             raise UserError(f"--n-envs {n} must be a multiple of --env-workers {workers}")
         from bcgail.envs.parallel import ParallelVectorEnv
 
-        envs = ParallelVectorEnv(env_id, n, workers)
+        envs = ParallelVectorEnv(env_id, n, workers, lean)
     # Not reset here: the first reset (by the rollout collector) takes the seed.
     envs.action_space.seed(seed)
     return envs

@@ -13,12 +13,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
+from gymnasium.vector import AutoresetMode, VectorEnv
 
 
-def _worker(conn: Connection, env_id: str, n: int) -> None:
-    envs = SyncVectorEnv([lambda: gym.make(env_id) for _ in range(n)],
-                         autoreset_mode=AutoresetMode.SAME_STEP)
+def _worker(conn: Connection, env_id: str, n: int, lean: bool) -> None:
+    from bcgail.envs.factory import local_vec_env
+
+    envs = local_vec_env(env_id, n, lean)
     try:
         while True:
             cmd, arg = conn.recv()
@@ -41,7 +42,7 @@ def _worker(conn: Connection, env_id: str, n: int) -> None:
 class ParallelVectorEnv(VectorEnv):
     """``n`` envs split over ``workers`` processes (``n`` a multiple of ``workers``)."""
 
-    def __init__(self, env_id: str, n: int, workers: int) -> None:
+    def __init__(self, env_id: str, n: int, workers: int, lean: bool = True) -> None:
         probe = gym.make(env_id)
         self.single_observation_space = probe.observation_space
         self.single_action_space = probe.action_space
@@ -55,7 +56,7 @@ class ParallelVectorEnv(VectorEnv):
         self._procs = []
         for _ in range(workers):
             parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_worker, args=(child, env_id, self.per), daemon=True)
+            proc = ctx.Process(target=_worker, args=(child, env_id, self.per, lean), daemon=True)
             proc.start()
             child.close()
             self._conns.append(parent)

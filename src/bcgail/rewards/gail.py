@@ -76,7 +76,7 @@ class GAILDiscriminator:
         self.n_actions = act_dim if discrete else None
         h = config.hidden
         self.net = mlp([obs_dim + act_dim, h, h, 1])
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.lr)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.lr, fused=True)
 
     def epochs_at(self, iteration: int) -> int:
         """Discriminator epochs after rollout ``iteration`` (more during the warm-up)."""
