@@ -28,13 +28,14 @@ ANCHOR_PYTHON = Path(__file__).parent / "anchors" / ".venv" / "bin" / "python"
 ANCHOR_SCRIPT = Path(__file__).parent / "anchors" / "imitation_gail.py"
 
 
-def measure_env_only(n_envs: int, steps: int, workers: int) -> dict:
-    """Step ``n_envs`` Hopper-v5 copies with random actions, as the training loop does."""
+def measure_env_only(n_envs: int, steps: int, workers: int, lean: bool = True) -> dict:
+    """Step ``n_envs`` Hopper-v5 copies with random actions, as the training loop does
+    (``lean=False``: through gymnasium's own ``SyncVectorEnv`` instead)."""
     import numpy as np
 
     from bcgail.envs import make_vec_env
 
-    envs = make_vec_env("Hopper-v5", n_envs, seed=0, workers=workers)
+    envs = make_vec_env("Hopper-v5", n_envs, seed=0, workers=workers, lean=lean)
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
     low, high = envs.single_action_space.low, envs.single_action_space.high
@@ -80,8 +81,8 @@ def child(kind: str, algo: str, n_envs: int, iterations: int, workers: int) -> N
     import torch
 
     torch.set_num_threads(1)
-    if kind == "env":
-        out = measure_env_only(n_envs, iterations * 16384, workers)
+    if kind in ("env", "env-gym"):
+        out = measure_env_only(n_envs, iterations * 16384, workers, lean=kind == "env")
     else:
         out = measure_training(algo, n_envs, iterations, workers)
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -114,7 +115,8 @@ def main() -> None:
     me = [str(Path(__file__).resolve())]
     contenders = [("env-only", ["env", "-", "8"]), ("ppo", ["train", "ppo", "8"]),
                   ("gail", ["train", "gail", "8"]), ("bc-gail", ["train", "bc-gail", "8"]),
-                  ("env-only 2w", ["env", "-", "8"]), ("bc-gail 2w", ["train", "bc-gail", "8"])]
+                  ("env-only 1w", ["env", "-", "8"]), ("bc-gail 1w", ["train", "bc-gail", "8"]),
+                  ("env-only gym", ["env-gym", "-", "8"])]
     results: dict[str, list[dict]] = {name: [] for name, _ in contenders}
     anchor = ANCHOR_PYTHON.exists()
     if anchor:
@@ -122,7 +124,7 @@ def main() -> None:
     for rep in range(args.repeats):
         for name, spec in contenders:
             iters = args.iterations if spec[0] == "train" else 2
-            workers = "2" if name.endswith("2w") else "0"
+            workers = "1" if name.endswith("1w") else "0"
             results[name].append(spawn([*me, "--child", *spec, str(iters), workers]))
             print(f"repeat {rep + 1}/{args.repeats} {name}: "
                   f"{results[name][-1]['steps_per_s']:.0f} steps/s", file=sys.stderr)
@@ -135,7 +137,9 @@ def main() -> None:
 
     env_rate = med("env-only")
     imit = med("imitation GAIL") if anchor else None
-    print("'2w': the envs stepped in 2 worker processes (--env-workers 2)")
+    print("'1w': half the envs stepped in a worker process while this one steps the other "
+          "half (--env-workers 1); 'gym': gymnasium's SyncVectorEnv instead of our lean "
+          "vector env")
     print(f"Hopper-v5, 8 envs x 2048 steps per iteration, {args.iterations} iterations per "
           f"training run, {args.repeats} repeats (median [min, max])")
     print(f"{'contender':<16}{'steps/s':>9}{'min':>8}{'max':>8}{'/env-only':>11}"
@@ -149,7 +153,7 @@ def main() -> None:
         print(f"imitation GAIL: not measured ({ANCHOR_PYTHON} does not exist; see "
               "benchmarks/anchors/README.md)")
     print("\nOne iteration (16384 steps), seconds: warm-up (first iterations) / steady (last)")
-    for name in ("ppo", "gail", "bc-gail", "bc-gail 2w"):
+    for name in ("ppo", "gail", "bc-gail", "bc-gail 1w"):
         w = {k: statistics.median(r["warmup"][k] for r in results[name]) for k in
              ("time_collect", "time_reward", "time_update")}
         st = {k: statistics.median(r["steady"][k] for r in results[name]) for k in w}

@@ -12,7 +12,7 @@ from typing import Any, NoReturn
 
 from bcgail.algos.registry import METHODS
 from bcgail.atomic import can_create
-from bcgail.config import LEARNERS, PAPER_BUDGETS, TrainConfig
+from bcgail.config import CRITICS, LEARNERS, TrainConfig
 from bcgail.errors import NumericalError, UserError
 
 
@@ -40,23 +40,26 @@ def _float(text: str) -> float:
 
 def _add_learner_options(p: argparse.ArgumentParser) -> None:
     d = TrainConfig()
-    g = p.add_argument_group("learner (defaults are the paper's PPO settings for MuJoCo)")
-    g.add_argument("--learner", default=d.learner, choices=LEARNERS,
-                   help="policy-gradient learner; a2c and reinforce take one pass per rollout "
-                        "and reinforce uses Monte-Carlo returns (%(default)s)")
-    g.add_argument("--n-envs", type=_int, default=d.n_envs, help="parallel envs (%(default)s)")
+    g = p.add_argument_group(
+        "learner (defaults: the paper's PPO settings for MuJoCo; the Key-Door grid world "
+        "has its own, listed in the README)")
+    g.add_argument("--learner", default=None, choices=LEARNERS,
+                   help=f"policy-gradient learner; a2c and reinforce take one pass per rollout "
+                        f"and reinforce uses Monte-Carlo returns ({d.learner})")
+    g.add_argument("--n-envs", type=_int, default=None, help=f"parallel envs ({d.n_envs})")
     g.add_argument("--env-workers", type=_int, default=d.env_workers,
-                   help="worker processes that step the envs, 0 for none; a pure speed "
-                        "setting, results are identical (%(default)s)")
-    g.add_argument("--n-steps", type=_int, default=d.n_steps,
-                   help="steps per env per iteration (%(default)s)")
-    g.add_argument("--epochs", type=_int, default=d.epochs, help="PPO epochs (%(default)s)")
-    g.add_argument("--minibatches", type=_int, default=d.minibatches,
-                   help="PPO minibatches per epoch (%(default)s)")
-    g.add_argument("--lr", type=_float, default=d.lr,
-                   help="Adam learning rate, decayed linearly to 0 (%(default)s)")
-    g.add_argument("--entropy-coef", type=_float, default=d.entropy_coef,
-                   help="entropy bonus (%(default)s)")
+                   help="worker processes that step blocks of envs while this process "
+                        "steps one too (0: none; 1 suits two cores); a pure speed setting, "
+                        "results are identical (%(default)s)")
+    g.add_argument("--n-steps", type=_int, default=None,
+                   help=f"steps per env per iteration ({d.n_steps})")
+    g.add_argument("--epochs", type=_int, default=None, help=f"PPO epochs ({d.epochs})")
+    g.add_argument("--minibatches", type=_int, default=None,
+                   help=f"minibatches per epoch ({d.minibatches})")
+    g.add_argument("--lr", type=_float, default=None,
+                   help=f"Adam learning rate, decayed linearly to 0 ({d.lr})")
+    g.add_argument("--entropy-coef", type=_float, default=None,
+                   help=f"entropy bonus ({d.entropy_coef})")
     g.add_argument("--shared-trunk", action="store_true",
                    help="one trunk for actor and critic instead of two separate nets")
     g.add_argument("--eval-episodes", type=_int, default=d.eval_episodes,
@@ -90,6 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--expert", help="directory of `bcgail expert train`")
     src.add_argument("--sb3", help="a Stable-Baselines3 model .zip (needs the sb3 extra; "
                                    "SB3 zips hold pickles: use only files you trust)")
+    src.add_argument("--planner", choices=["astar"],
+                     help="a built-in planner: astar, the optimal Key-Door expert")
     dc.add_argument("--algo", default=None,
                     help="the SB3 class of --sb3: PPO, SAC, A2C, TD3, DDPG or DQN")
     dc.add_argument("--env", required=True, help="gymnasium id the expert acts in")
@@ -121,8 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--env", default=d.env, help="gymnasium id (%(default)s)")
     tr.add_argument("--demos", default=None,
                     help="demonstrations .npz (default: the file shipped for --env)")
-    tr.add_argument("--n-demos", type=_int, default=d.n_demos,
-                    help="expert episodes to use, the file's first K (%(default)s)")
+    tr.add_argument("--n-demos", type=_int, default=None,
+                    help=f"expert episodes to use, the file's first K ({d.n_demos}; "
+                         "Key-Door: 200 / 350 / 500 for sizes 8 / 10 / 12)")
     tr.add_argument("--steps", type=_int, default=None,
                     help="environment steps (default: the paper's budget for --env, else 1M)")
     tr.add_argument("--seed", type=_int, default=d.seed, help="random seed (%(default)s)")
@@ -136,12 +142,19 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--alpha", type=_float, default=None,
                    help="a constant alpha in [0, 1], never decayed (ablation)")
     g = tr.add_argument_group("discriminator (gail, bc-gail)")
-    g.add_argument("--disc-warmup-iterations", type=_int, default=d.disc_warmup_iterations,
-                   help="iterations with the warm-up number of epochs (%(default)s)")
+    g.add_argument("--disc-warmup-iterations", type=_int, default=None,
+                   help=f"iterations with the warm-up number of epochs "
+                        f"({d.disc_warmup_iterations})")
     g.add_argument("--disc-warmup-epochs", type=_int, default=d.disc_warmup_epochs,
                    help="discriminator epochs per warm-up iteration (%(default)s)")
-    g.add_argument("--disc-epochs", type=_int, default=d.disc_epochs,
-                   help="discriminator epochs per iteration afterwards (%(default)s)")
+    g.add_argument("--disc-epochs", type=_int, default=None,
+                   help=f"discriminator epochs per iteration afterwards ({d.disc_epochs})")
+    g.add_argument("--critic", default=None, choices=CRITICS,
+                   help="bce: GAIL's discriminator and reward; wasserstein: a WGAN critic "
+                        "whose signed reward is added to the env reward (bce; Key-Door: "
+                        "wasserstein)")
+    g.add_argument("--imitation-coef", type=_float, default=None,
+                   help=f"weight of the Wasserstein critic's reward ({d.imitation_coef})")
     g.add_argument("--frozen-discriminator", action="store_true",
                    help="ablation (bc-gail): never train the discriminator; alpha 0.5 unless "
                         "--alpha is given")
@@ -169,13 +182,17 @@ def _config_from_args(args: argparse.Namespace, algo: str) -> TrainConfig:
     names = {f.name for f in fields(TrainConfig)}
     values = {k: v for k, v in vars(args).items() if k in names and v is not None}
     values["algo"] = algo
+    if algo in METHODS and METHODS[algo].supervised and "learner" in values:
+        raise UserError("--learner does not apply to bc (supervised, no policy gradient)")
+    forced = METHODS[algo].learner if algo in METHODS else None
+    if forced is not None and values.get("learner", forced) != forced:
+        raise UserError(f"--algo {algo} always uses the {forced} learner; drop --learner")
     if "half_life_steps" in values:
         if "half_life" in values:
             raise UserError("pass --half-life or --half-life-steps, not both")
         values["half_life"] = None
-    if "steps" not in values:
-        values["steps"] = PAPER_BUDGETS.get(values.get("env", TrainConfig.env), 1_000_000)
-    return TrainConfig(**values)
+    # The env's own defaults (the grid world's), then the flags given.
+    return TrainConfig.for_env(values.pop("env", TrainConfig.env), **values)
 
 
 class _Progress:
@@ -270,7 +287,18 @@ def cmd_demos_collect(args: argparse.Namespace) -> int:
     _check_new_file(out)
     if args.episodes < 1 or args.random_episodes < 1:
         raise UserError("--episodes and --random-episodes must be positive")
-    if args.sb3 is not None:
+    if args.planner is not None:
+        from bcgail.envs.keydoor import keydoor_size
+        from bcgail.experts.astar import AStarExpert
+
+        if args.algo is not None or args.stochastic:
+            raise UserError("--algo and --stochastic do not apply to --planner; drop them")
+        if keydoor_size(args.env) is None:
+            raise UserError(f"--planner astar plans in the Key-Door grid world, not "
+                            f"{args.env}; pass --env KeyDoor-8x8-v0 (or 10x10, 12x12)")
+        demos = record_demos(args.env, AStarExpert(), args.episodes, args.seed,
+                             {"kind": "planner", "planner": "astar"}, args.random_episodes)
+    elif args.sb3 is not None:
         from bcgail.data.importers import sb3_actor
 
         if args.algo is None:

@@ -14,6 +14,36 @@ PAPER_BUDGETS = {"Hopper-v5": 1_000_000, "Reacher-v5": 2_000_000, "Ant-v5": 3_00
 
 
 LEARNERS = ("ppo", "a2c", "reinforce")
+CRITICS = ("bce", "wasserstein")
+
+# Expert trajectories per Key-Door grid size, as in the paper (other sizes: 200).
+KEYDOOR_DEMOS = {8: 200, 10: 350, 12: 500}
+
+
+def env_defaults(env_id: str) -> dict[str, Any]:
+    """The settings in which ``env_id`` departs from the MuJoCo defaults (none for MuJoCo).
+
+    The Key-Door grid world (method.md section 5) uses REINFORCE on a sparse reward with
+    a Wasserstein critic added to it. The paper gives no learner settings for it; these
+    were chosen in short runs on the 8x8 grid: 64 batched envs x 32 steps per iteration,
+    one gradient pass in 16 minibatches (so that the BC term gets enough steps), lr 1e-3,
+    entropy bonus 0.01, no reward normalisation (the env reward keeps its meaning next to
+    the critic's), critic 64-64 with one epoch of 256-pair minibatches per iteration and
+    no warm-up, imitation weight 0.1, alpha's half-life 200k env steps (10 iterations of
+    2k steps would end the BC term within 50k steps), 1M steps, and the paper's number of
+    expert trajectories for the size.
+    """
+    from bcgail.envs.keydoor import keydoor_size
+
+    size = keydoor_size(env_id)
+    if size is None:
+        return {}
+    return {"learner": "reinforce", "n_envs": 64, "n_steps": 32, "epochs": 1,
+            "minibatches": 16, "lr": 1e-3, "entropy_coef": 0.01, "normalize_reward": False,
+            "critic": "wasserstein", "imitation_coef": 0.1, "disc_hidden": 64,
+            "disc_batch": 256, "disc_warmup_iterations": 0, "disc_epochs": 1,
+            "half_life": None, "half_life_steps": 200_000,
+            "n_demos": KEYDOOR_DEMOS.get(size, 200), "steps": 1_000_000}
 
 
 @dataclass
@@ -29,7 +59,8 @@ class TrainConfig:
     # learner: ppo, a2c or reinforce (defaults: the paper's PPO settings)
     learner: str = "ppo"
     n_envs: int = 8
-    # worker processes stepping the envs (0: in this process); results are identical
+    # worker processes stepping blocks of envs alongside this process (0: none; 1 suits
+    # two cores); results are identical
     env_workers: int = 0
     n_steps: int = 2048
     epochs: int = 10
@@ -59,6 +90,10 @@ class TrainConfig:
     disc_warmup_epochs: int = 100
     disc_epochs: int = 5
     frozen_discriminator: bool = False
+    # "bce": GAIL's discriminator and reward; "wasserstein": a WGAN critic whose signed
+    # reward is added to the environment's (the grid world's setting)
+    critic: str = "bce"
+    imitation_coef: float = 1.0
     # RED (red, sail)
     red_hidden: int = 100
     red_out_dim: int = 1
@@ -72,6 +107,14 @@ class TrainConfig:
     # evaluation
     eval_episodes: int = 20
     eval_deterministic: bool = False
+
+    @classmethod
+    def for_env(cls, env: str, **overrides: Any) -> TrainConfig:
+        """A config for ``env`` with its :func:`env_defaults`, then ``overrides``."""
+        values: dict[str, Any] = {"steps": PAPER_BUDGETS.get(env, 1_000_000)}
+        values.update(env_defaults(env))
+        values.update(overrides)
+        return cls(env=env, **values)
 
     @property
     def batch_size(self) -> int:
@@ -106,6 +149,11 @@ class TrainConfig:
             value = getattr(self, name)
             if value <= 0:
                 raise UserError(f"--{name.replace('_', '-')} must be positive, got {value}")
+        if self.critic not in CRITICS:
+            raise UserError(f"unknown critic {self.critic!r}; choose one of {', '.join(CRITICS)}")
+        if not self.imitation_coef > 0 or not math.isfinite(self.imitation_coef):
+            raise UserError(f"--imitation-coef must be a positive number, got "
+                            f"{self.imitation_coef}")
         if self.learner not in LEARNERS:
             raise UserError(f"unknown learner {self.learner!r}; choose one of "
                             f"{', '.join(LEARNERS)}")
@@ -119,9 +167,9 @@ class TrainConfig:
                 raise UserError(f"--{name.replace('_', '-')} must lie in [0, 1], got {value}")
         if self.env_workers < 0:
             raise UserError(f"--env-workers must be 0 or more, got {self.env_workers}")
-        if self.env_workers and self.n_envs % self.env_workers:
-            raise UserError(f"--n-envs {self.n_envs} must be a multiple of --env-workers "
-                            f"{self.env_workers}")
+        if self.env_workers >= self.n_envs:
+            raise UserError(f"--env-workers must be less than --n-envs ({self.n_envs}): this "
+                            f"process steps a block of envs too; got {self.env_workers}")
         if self.seed < 0:
             raise UserError(f"--seed must be non-negative, got {self.seed}")
         if self.alpha is not None and not 0 <= self.alpha <= 1:

@@ -12,7 +12,7 @@ from bcgail.atomic import write_atomic
 COLUMNS = ["iteration", "env_steps", "episode_return", "episodes", "alpha", "policy_loss",
            "value_loss", "bc_loss", "entropy", "approx_kl", "disc_loss", "disc_acc_expert",
            "disc_acc_policy", "reward_mean", "lr", "steps_per_s", "time_collect",
-           "time_reward", "time_update", "wall_time"]
+           "time_reward", "time_update", "wall_time", "critic_gap"]
 
 
 class MetricsLogger:

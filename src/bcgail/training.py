@@ -29,10 +29,11 @@ from bcgail.learners.policy_gradient import make_policy_gradient
 from bcgail.learners.ppo import make_ppo
 from bcgail.metrics import MetricsLogger, truncate_metrics
 from bcgail.nets.agent import Agent
-from bcgail.nets.policy import space_dims
+from bcgail.nets.policy import obs_categories, space_dims
 from bcgail.rewards.base import EnvReward
 from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
 from bcgail.rewards.red import RED, SAIL, REDConfig
+from bcgail.rewards.wasserstein import WassersteinCritic
 from bcgail.schedules import AlphaSchedule, Constant, HalfLife, HalfLifeSteps
 from bcgail.shipped import shipped_demos
 
@@ -115,8 +116,8 @@ def prepare(config: TrainConfig, out: str | Path) -> Prepared:
             raise UserError(f"--frozen-discriminator applies to bc-gail only, not {config.algo}")
         # The ablation of method.md 3: random rewards and alpha held at 0.5 unless given.
         config.alpha = 0.5 if config.alpha is None else config.alpha
-    if method.supervised and config.learner != "ppo":
-        raise UserError("--learner does not apply to bc (supervised, no policy gradient)")
+    if method.learner is not None:
+        config.learner = method.learner
     if config.learner != "ppo":
         # A2C and REINFORCE are on-policy: one pass over each rollout.
         config.epochs = 1
@@ -247,14 +248,19 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
                       action_space: Any, generator: torch.Generator) -> Any:
     """The reward model a method names, built from the run's settings."""
     obs_dim, act_dim, discrete = space_dims(observation_space, action_space)
+    categories = obs_categories(observation_space)
 
     def discriminator() -> GAILDiscriminator:
-        return GAILDiscriminator(
-            obs_dim, act_dim, discrete,
-            DiscriminatorConfig(cfg.disc_hidden, cfg.disc_lr, cfg.disc_batch, cfg.grad_penalty,
-                                cfg.disc_warmup_iterations, cfg.disc_warmup_epochs,
-                                cfg.disc_epochs), generator,
-            trainable=not cfg.frozen_discriminator)
+        config = DiscriminatorConfig(cfg.disc_hidden, cfg.disc_lr, cfg.disc_batch,
+                                     cfg.grad_penalty, cfg.disc_warmup_iterations,
+                                     cfg.disc_warmup_epochs, cfg.disc_epochs)
+        if cfg.critic == "wasserstein":
+            return WassersteinCritic(obs_dim, act_dim, discrete, config, generator,
+                                     cfg.imitation_coef, not cfg.frozen_discriminator,
+                                     categories)
+        return GAILDiscriminator(obs_dim, act_dim, discrete, config, generator,
+                                 trainable=not cfg.frozen_discriminator,
+                                 obs_categories=categories)
 
     def red() -> RED:
         return RED(obs_dim, act_dim, discrete,

@@ -82,7 +82,7 @@ BAD_TRAIN = [
     (["--lr", "abc"], "is not a number"),
     (["--env", "CartPole-v1"], "are for Pendulum-v1"),
     (["--unknown-flag"], "unrecognized arguments"),
-    (["--env-workers", "3"], "must be a multiple of --env-workers"),
+    (["--env-workers", "8"], "--env-workers must be less than --n-envs (8)"),
     (["--learner", "sgd"], "invalid choice"),
     (["--algo", "gail", "--frozen-discriminator"], "applies to bc-gail only"),
 ]

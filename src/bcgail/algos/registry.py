@@ -18,6 +18,7 @@ class Method:
         pretrain_bc: supervised BC first, then the loop from those weights.
         needs_demos: whether expert demonstrations are required.
         summary: one line for ``--help``.
+        learner: the learner the method always uses, or None for ``--learner``'s.
     """
 
     name: str
@@ -27,10 +28,14 @@ class Method:
     needs_demos: bool
     summary: str
     pretrain_bc: bool = False
+    learner: str | None = None
 
 
 METHODS: dict[str, Method] = {m.name: m for m in (
     Method("ppo", "env", False, False, False, "PPO on the environment reward (experts)"),
+    Method("reinforce", "env", False, False, False,
+           "REINFORCE on the environment reward (the grid world's RL baseline)",
+           learner="reinforce"),
     Method("bc", "none", False, True, True, "behaviour cloning, 70/30 split, early stopping"),
     Method("gail", "gail", False, False, True, "GAIL: discriminator reward, PPO learner"),
     Method("bc-gail", "gail", True, False, True,

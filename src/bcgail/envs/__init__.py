@@ -1,5 +1,8 @@
-"""Environment construction."""
+"""Environment construction (importing this registers the Key-Door grid world ids)."""
 
 from bcgail.envs.factory import check_env_id, make_env, make_vec_env
+from bcgail.envs.keydoor import register as _register_keydoor
+
+_register_keydoor()
 
 __all__ = ["check_env_id", "make_env", "make_vec_env"]

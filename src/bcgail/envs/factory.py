@@ -34,8 +34,12 @@ def make_env(env_id: str, seed: int | None = None) -> gym.Env:
 def local_vec_env(env_id: str, n: int, lean: bool = True) -> VectorEnv:
     """``n`` copies stepped in this process: the lean locomotion env where it exists
     (same results, about twice the speed), else gymnasium's ``SyncVectorEnv``."""
+    from bcgail.envs.keydoor import KeyDoorVectorEnv, keydoor_size
     from bcgail.envs.locomotion import TASKS, LocomotionVectorEnv
 
+    size = keydoor_size(env_id)
+    if size is not None:
+        return KeyDoorVectorEnv(n, size)  # batched NumPy grids, no per-env objects
     if lean and env_id in TASKS:
         return LocomotionVectorEnv(env_id, n)
     return SyncVectorEnv([lambda: gym.make(env_id) for _ in range(n)],
@@ -46,8 +50,9 @@ def make_vec_env(env_id: str, n: int, seed: int, workers: int = 0,
                  lean: bool = True) -> VectorEnv:
     """``n`` copies of ``env_id``, reset in the same step that ends an episode.
 
-    ``workers = 0`` steps them in this process; ``workers = k > 0`` splits them over ``k``
-    subprocesses (each stepping ``n / k`` envs in turn), which pays when a step of the
+    ``workers = 0`` steps them in this process; ``workers = k > 0`` splits them into
+    ``k + 1`` blocks, one stepped here while ``k`` subprocesses step the others
+    (:class:`bcgail.envs.parallel.ParallelVectorEnv`), which pays when a step of the
     simulator costs more than the pipe round trip, as MuJoCo's does. ``lean`` picks
     :class:`bcgail.envs.locomotion.LocomotionVectorEnv` for the tasks it covers.
 
@@ -61,8 +66,8 @@ def make_vec_env(env_id: str, n: int, seed: int, workers: int = 0,
     if workers <= 0:
         envs: VectorEnv = local_vec_env(env_id, n, lean)
     else:
-        if n % workers:
-            raise UserError(f"--n-envs {n} must be a multiple of --env-workers {workers}")
+        if workers >= n:
+            raise UserError(f"--env-workers must be less than --n-envs ({n}), got {workers}")
         from bcgail.envs.parallel import ParallelVectorEnv
 
         envs = ParallelVectorEnv(env_id, n, workers, lean)

@@ -1,8 +1,12 @@
-"""Envs stepped in a few worker processes, each owning a block of them.
+"""Envs split into blocks: one stepped by this process, the others by worker processes.
 
-gymnasium's ``AsyncVectorEnv`` gives every env its own process; on a machine with two
-cores eight MuJoCo envs are better served by two workers of four, so that each pipe
-round trip carries a block of steps. Same-step auto-reset, like :func:`make_vec_env`.
+gymnasium's ``AsyncVectorEnv`` gives every env its own process, and its main process
+waits while they step. Here the ``n`` envs are split into ``workers + 1`` contiguous
+blocks; each step sends the workers their actions, steps the first block in this process
+meanwhile, then collects the workers' results. On a machine with two cores,
+``workers = 1`` keeps both cores stepping physics for one pipe round trip per step.
+Same-step auto-reset, like :func:`bcgail.envs.make_vec_env`; env ``i`` is seeded
+``seed + i`` whichever block holds it, so results equal in-process stepping exactly.
 """
 
 from __future__ import annotations
@@ -16,6 +20,13 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 
+def _final_obs(info: dict) -> dict[int, np.ndarray] | None:
+    """The ``{env index: last observation}`` of episodes that ended in this step."""
+    if "_final_obs" not in info:
+        return None
+    return {int(i): info["final_obs"][i] for i in np.flatnonzero(info["_final_obs"])}
+
+
 def _worker(conn: Connection, env_id: str, n: int, lean: bool) -> None:
     from bcgail.envs.factory import local_vec_env
 
@@ -25,11 +36,7 @@ def _worker(conn: Connection, env_id: str, n: int, lean: bool) -> None:
             cmd, arg = conn.recv()
             if cmd == "step":
                 obs, rew, term, trunc, info = envs.step(arg)
-                final = None
-                if "_final_obs" in info:
-                    final = {int(i): info["final_obs"][i]
-                             for i in np.flatnonzero(info["_final_obs"])}
-                conn.send((obs, rew, term, trunc, final))
+                conn.send((obs, rew, term, trunc, _final_obs(info)))
             elif cmd == "reset":
                 conn.send(envs.reset(seed=arg)[0])
             elif cmd == "close":
@@ -40,23 +47,29 @@ def _worker(conn: Connection, env_id: str, n: int, lean: bool) -> None:
 
 
 class ParallelVectorEnv(VectorEnv):
-    """``n`` envs split over ``workers`` processes (``n`` a multiple of ``workers``)."""
+    """``n`` envs in ``workers + 1`` blocks (sizes differ by at most one)."""
 
     def __init__(self, env_id: str, n: int, workers: int, lean: bool = True) -> None:
-        probe = gym.make(env_id)
-        self.single_observation_space = probe.observation_space
-        self.single_action_space = probe.action_space
-        probe.close()
-        self.num_envs, self.per = n, n // workers
+        from bcgail.envs.factory import local_vec_env
+
+        if not 1 <= workers < n:
+            raise ValueError(f"need 1 <= workers < n, got workers={workers}, n={n}")
+        sizes = [len(b) for b in np.array_split(np.arange(n), workers + 1)]
+        self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int).tolist()
+        self.sizes = sizes
+        self.local = local_vec_env(env_id, sizes[0], lean)
+        self.single_observation_space = self.local.single_observation_space
+        self.single_action_space = self.local.single_action_space
+        self.num_envs = n
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
         self.metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
         ctx = mp.get_context("fork")
         self._conns: list[Connection] = []
         self._procs = []
-        for _ in range(workers):
+        for size in sizes[1:]:
             parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_worker, args=(child, env_id, self.per, lean), daemon=True)
+            proc = ctx.Process(target=_worker, args=(child, env_id, size, lean), daemon=True)
             proc.start()
             child.close()
             self._conns.append(parent)
@@ -65,31 +78,32 @@ class ParallelVectorEnv(VectorEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None
               ) -> tuple[np.ndarray, dict]:
         """Reset every env; env ``i`` gets ``seed + i`` as in ``SyncVectorEnv``."""
-        for k, conn in enumerate(self._conns):
-            conn.send(("reset", None if seed is None else seed + k * self.per))
-        return np.concatenate([conn.recv() for conn in self._conns]), {}
+        for start, conn in zip(self.starts[1:], self._conns):
+            conn.send(("reset", None if seed is None else seed + start))
+        first = self.local.reset(seed=seed)[0]
+        return np.concatenate([first, *(conn.recv() for conn in self._conns)]), {}
 
     def step(self, actions: np.ndarray) -> tuple[Any, ...]:
         """Step every env; ``info["final_obs"]`` holds the last observation of ended ones."""
-        for k, conn in enumerate(self._conns):
-            conn.send(("step", actions[k * self.per:(k + 1) * self.per]))
-        parts = [conn.recv() for conn in self._conns]
-        obs = np.concatenate([p[0] for p in parts])
-        rew = np.concatenate([p[1] for p in parts])
-        term = np.concatenate([p[2] for p in parts])
-        trunc = np.concatenate([p[3] for p in parts])
-        info: dict[str, Any] = {}
+        for start, size, conn in zip(self.starts[1:], self.sizes[1:], self._conns):
+            conn.send(("step", actions[start:start + size]))
+        obs, rew, term, trunc, info = self.local.step(actions[:self.sizes[0]])
+        parts = [(obs, rew, term, trunc, _final_obs(info))]
+        parts += [conn.recv() for conn in self._conns]
+        out_info: dict[str, Any] = {}
         if any(p[4] for p in parts):
             final = np.empty(self.num_envs, dtype=object)
             mask = np.zeros(self.num_envs, bool)
-            for k, p in enumerate(parts):
+            for start, p in zip(self.starts, parts):
                 for i, o in (p[4] or {}).items():
-                    final[k * self.per + i], mask[k * self.per + i] = o, True
-            info = {"final_obs": final, "_final_obs": mask}
-        return obs, rew, term, trunc, info
+                    final[start + i], mask[start + i] = o, True
+            out_info = {"final_obs": final, "_final_obs": mask}
+        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+                np.concatenate([p[2] for p in parts]), np.concatenate([p[3] for p in parts]),
+                out_info)
 
     def close(self, **kwargs: Any) -> None:
-        """Stop the workers."""
+        """Stop the workers and close the local block."""
         for conn in self._conns:
             try:
                 conn.send(("close", None))
@@ -97,3 +111,4 @@ class ParallelVectorEnv(VectorEnv):
                 pass
         for proc in self._procs:
             proc.join(timeout=5)
+        self.local.close()

@@ -11,7 +11,7 @@ import torch
 from bcgail.atomic import write_atomic
 from bcgail.errors import UserError
 from bcgail.nets.normalizer import ObservationNormalizer
-from bcgail.nets.policy import ActorCritic, space_dims
+from bcgail.nets.policy import ActorCritic, obs_categories, space_dims
 
 
 class Agent:
@@ -26,8 +26,11 @@ class Agent:
                    shared: bool = False) -> Agent:
         """A freshly initialised agent for these spaces."""
         obs_dim, act_dim, discrete = space_dims(observation_space, action_space)
-        policy = ActorCritic(obs_dim, act_dim, discrete, shared=shared)
-        return cls(policy, ObservationNormalizer(observation_space.shape),
+        categories = obs_categories(observation_space)
+        policy = ActorCritic(obs_dim, act_dim, discrete, shared=shared, categories=categories)
+        # Grids of object ids are one-hot encoded by the nets, never normalised.
+        return cls(policy, ObservationNormalizer(observation_space.shape,
+                                                 enabled=categories is None),
                    tuple(observation_space.shape))
 
     def normalize_flat(self, obs: np.ndarray) -> np.ndarray:
@@ -44,7 +47,7 @@ class Agent:
                          "enabled": bool(norm["enabled"])},
             "spec": {"obs_shape": list(self.obs_shape), "obs_dim": self.policy.obs_dim,
                      "act_dim": self.policy.act_dim, "discrete": self.policy.discrete,
-                     "shared": self.policy.shared},
+                     "shared": self.policy.shared, "categories": self.policy.categories or 0},
         }
 
     def save(self, path: str | Path) -> None:
@@ -65,7 +68,7 @@ class Agent:
         """A new agent built and filled from :meth:`state_dict` output."""
         spec = state["spec"]
         policy = ActorCritic(spec["obs_dim"], spec["act_dim"], spec["discrete"],
-                             shared=spec["shared"])
+                             shared=spec["shared"], categories=spec.get("categories") or None)
         agent = cls(policy, ObservationNormalizer(tuple(spec["obs_shape"])),
                     tuple(spec["obs_shape"]))
         agent.load_state_dict(state)

@@ -53,6 +53,31 @@ def numpy_forward(layers: list[tuple[object, object]], x):  # type: ignore[no-un
     return x
 
 
+class OneHot(nn.Module):
+    """Integer ids ``(batch, cells)`` (as floats or ints) to one-hot ``(batch, cells * k)``.
+
+    The first layer of nets over grids of object ids (the Key-Door observation).
+    """
+
+    def __init__(self, categories: int) -> None:
+        super().__init__()
+        self.categories = categories
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return nn.functional.one_hot(x.long(), self.categories).flatten(1).float()
+
+
+def one_hot_numpy(x, categories: int):  # type: ignore[no-untyped-def]
+    """NumPy twin of :class:`OneHot`: ``(batch, cells)`` ids to float32 one-hot rows."""
+    import numpy as np
+
+    ids = np.asarray(x).astype(np.int64)
+    out = np.zeros((ids.shape[0], ids.shape[1] * categories), dtype=np.float32)
+    rows = np.arange(ids.shape[0])[:, None]
+    out[rows, np.arange(ids.shape[1]) * categories + ids] = 1.0
+    return out
+
+
 def flat_params(module: nn.Module) -> torch.Tensor:
     """All parameters of ``module`` as one flat tensor (for finiteness checks and tests)."""
     return torch.cat([p.detach().reshape(-1) for p in module.parameters()])

@@ -15,9 +15,19 @@ import torch
 from torch import nn
 from torch.distributions import Categorical, Normal
 
-from bcgail.nets.mlp import mlp, numpy_forward, numpy_layers
+from bcgail.nets.mlp import OneHot, mlp, numpy_forward, numpy_layers, one_hot_numpy
 
 LOG_2PI = math.log(2 * math.pi)
+
+
+def obs_categories(observation_space: gym.Space) -> int | None:
+    """Number of object ids when observations are a grid of small non-negative integers
+    (the nets one-hot them instead of normalising), else None."""
+    if (isinstance(observation_space, gym.spaces.Box)
+            and np.issubdtype(observation_space.dtype, np.integer)
+            and np.all(observation_space.low == 0)):
+        return int(np.max(observation_space.high)) + 1
+    return None
 
 
 def space_dims(observation_space: gym.Space, action_space: gym.Space) -> tuple[int, int, bool]:
@@ -39,13 +49,18 @@ class ActorCritic(nn.Module):
         discrete: categorical head instead of a Gaussian one.
         hidden: hidden layer sizes.
         shared: one trunk for both heads instead of two separate nets.
+        categories: observations are ``obs_dim`` integer ids in ``[0, categories)``,
+            one-hot encoded before the first layer.
     """
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool = False,
-                 hidden: tuple[int, ...] = (64, 64), shared: bool = False) -> None:
+                 hidden: tuple[int, ...] = (64, 64), shared: bool = False,
+                 categories: int | None = None) -> None:
         super().__init__()
         self.obs_dim, self.act_dim, self.discrete, self.shared = obs_dim, act_dim, discrete, shared
-        sizes = [obs_dim, *hidden]
+        self.categories = categories
+        self.encode: nn.Module = OneHot(categories) if categories else nn.Identity()
+        sizes = [obs_dim * (categories or 1), *hidden]
         if shared:
             trunk = nn.Sequential(*mlp(sizes), nn.Tanh())
             self.actor = nn.Sequential(trunk, mlp([hidden[-1], act_dim], out_gain=0.01))
@@ -58,7 +73,7 @@ class ActorCritic(nn.Module):
 
     def distribution(self, obs: torch.Tensor) -> Normal | Categorical:
         """The action distribution at ``obs``."""
-        out = self.actor(obs)
+        out = self.actor(self.encode(obs))
         # No argument validation: it costs time on every minibatch, and non-finite values
         # are caught once per iteration by the loop, which stops the run cleanly.
         if self.discrete:
@@ -75,13 +90,13 @@ class ActorCritic(nn.Module):
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         """State value, one per row."""
-        return self.critic(obs).squeeze(-1)
+        return self.critic(self.encode(obs)).squeeze(-1)
 
     def snapshot(self) -> NumpyPolicy:
         """A NumPy copy of the current weights for fast rollouts."""
         log_std = None if self.discrete else self.log_std.detach().numpy().astype(np.float32)
         return NumpyPolicy(numpy_layers(self.actor), numpy_layers(self.critic),
-                           log_std, self.discrete)
+                           log_std, self.discrete, self.categories)
 
 
 @dataclass
@@ -92,11 +107,15 @@ class NumpyPolicy:
     critic_layers: list
     log_std: np.ndarray | None
     discrete: bool
+    categories: int | None = None
+
+    def _encode(self, obs: np.ndarray) -> np.ndarray:
+        return one_hot_numpy(obs, self.categories) if self.categories else obs
 
     def act(self, obs: np.ndarray, rng: np.random.Generator, deterministic: bool = False
             ) -> tuple[np.ndarray, np.ndarray]:
         """Sample actions for a batch of normalised observations; return (action, logp)."""
-        out = numpy_forward(self.actor_layers, obs)
+        out = numpy_forward(self.actor_layers, self._encode(obs))
         if self.discrete:
             logits = out - out.max(axis=-1, keepdims=True)
             logp_all = logits - np.log(np.exp(logits).sum(axis=-1, keepdims=True))
@@ -117,4 +136,4 @@ class NumpyPolicy:
 
     def value(self, obs: np.ndarray) -> np.ndarray:
         """State values for a batch of normalised observations."""
-        return numpy_forward(self.critic_layers, obs)[..., 0]
+        return numpy_forward(self.critic_layers, self._encode(obs))[..., 0]

@@ -45,9 +45,13 @@ def discriminator_loss(logits_expert: torch.Tensor, logits_policy: torch.Tensor
     return F.softplus(-logits_expert).mean() + F.softplus(logits_policy).mean()
 
 
-def pairs_tensor(pairs: Pairs, n_actions: int | None) -> torch.Tensor:
-    """Concatenate flat states with actions (one-hot when ``n_actions`` is given)."""
+def pairs_tensor(pairs: Pairs, n_actions: int | None, obs_categories: int | None = None
+                 ) -> torch.Tensor:
+    """Concatenate flat states with actions (one-hot when ``n_actions`` is given; states
+    one-hot too when they are grids of ``obs_categories`` object ids)."""
     obs = torch.as_tensor(pairs.obs, dtype=torch.float32).reshape(len(pairs), -1)
+    if obs_categories is not None:
+        obs = F.one_hot(obs.long(), obs_categories).flatten(1).float()
     if n_actions is not None:
         act = F.one_hot(torch.as_tensor(pairs.actions).long().reshape(-1), n_actions).float()
     else:
@@ -66,16 +70,19 @@ class GAILDiscriminator:
         generator: torch RNG for minibatches and penalty mixes.
         trainable: False freezes the random initial network (the frozen-discriminator
             ablation).
+        obs_categories: states are grids of this many object ids, one-hot encoded.
     """
 
     uses_env_reward = False
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
-                 generator: torch.Generator, trainable: bool = True) -> None:
+                 generator: torch.Generator, trainable: bool = True,
+                 obs_categories: int | None = None) -> None:
         self.config, self.generator, self.trainable = config, generator, trainable
         self.n_actions = act_dim if discrete else None
+        self.obs_categories = obs_categories
         h = config.hidden
-        self.net = mlp([obs_dim + act_dim, h, h, 1])
+        self.net = mlp([obs_dim * (obs_categories or 1) + act_dim, h, h, 1])
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.lr, fused=True)
 
     def epochs_at(self, iteration: int) -> int:
@@ -86,9 +93,9 @@ class GAILDiscriminator:
     def update(self, policy: Pairs, expert: Pairs | None, iteration: int) -> dict[str, float]:
         """Train for this iteration's epochs; one epoch pairs expert and policy minibatches."""
         assert expert is not None, "GAIL needs expert pairs"
-        x_p, x_e = pairs_tensor(policy, self.n_actions), pairs_tensor(expert, self.n_actions)
+        x_p, x_e = self._inputs(policy), self._inputs(expert)
         if not self.trainable:
-            return self._accuracy(x_e, x_p)
+            return self.summary(x_e, x_p)
         # Equal-sized expert and policy minibatches (the penalty mixes them row by row).
         bs = min(self.config.batch_size, len(x_p), len(x_e))
         n_batches = min(len(x_p), len(x_e)) // bs
@@ -100,7 +107,7 @@ class GAILDiscriminator:
             for b in range(n_batches):
                 e = x_e[perm_e[b * bs:(b + 1) * bs]]
                 p = x_p[perm_p[b * bs:(b + 1) * bs]]
-                loss = discriminator_loss(self.net(e), self.net(p))
+                loss = self.loss(self.net(e), self.net(p))
                 loss = loss + self.config.grad_penalty * gradient_penalty(
                     self.net, e, p, self.generator)
                 self.optimizer.zero_grad(set_to_none=True)
@@ -108,17 +115,25 @@ class GAILDiscriminator:
                 self.optimizer.step()
                 total += loss.detach()
                 steps += 1
-        return {"disc_loss": float(total) / max(steps, 1), **self._accuracy(x_e, x_p)}
+        return {"disc_loss": float(total) / max(steps, 1), **self.summary(x_e, x_p)}
+
+    def loss(self, logits_expert: torch.Tensor, logits_policy: torch.Tensor) -> torch.Tensor:
+        """The loss of one minibatch pair, before the gradient penalty (BCE here)."""
+        return discriminator_loss(logits_expert, logits_policy)
+
+    def _inputs(self, pairs: Pairs) -> torch.Tensor:
+        return pairs_tensor(pairs, self.n_actions, self.obs_categories)
 
     @torch.no_grad()
-    def _accuracy(self, x_e: torch.Tensor, x_p: torch.Tensor) -> dict[str, float]:
+    def summary(self, x_e: torch.Tensor, x_p: torch.Tensor) -> dict[str, float]:
+        """Metrics after this iteration's training, on all expert and policy inputs."""
         return {"disc_acc_expert": float((self.net(x_e) > 0).float().mean()),
                 "disc_acc_policy": float((self.net(x_p) < 0).float().mean())}
 
     @torch.no_grad()
     def logits(self, pairs: Pairs) -> torch.Tensor:
         """Discriminator logits ``d(s, a)``."""
-        return self.net(pairs_tensor(pairs, self.n_actions)).squeeze(-1)
+        return self.net(self._inputs(pairs)).squeeze(-1)
 
     def reward(self, policy: Pairs, env_rewards: np.ndarray) -> np.ndarray:
         """``-log(1 - D(s, a)) = softplus(d(s, a))``."""

@@ -1,0 +1,257 @@
+"""The Key-Door grid world (MazeBase-like), batched in NumPy.
+
+An ``N x N`` grid is split into two rooms by a wall, vertical or horizontal, at a random
+row or column; one random cell of the wall is a locked door. The agent and the key start
+in one room and the goal lies in the other, all at random cells, new every episode. The
+agent must pick up the key, open the door and step onto the goal.
+
+- Actions (``Discrete(6)``): 0 up, 1 down, 2 left, 3 right, 4 pick up (the key, when
+  standing on it), 5 toggle (opens the locked door when standing next to it, 4-neighbour,
+  holding the key). Moves into the grid's edge, a wall or a locked door do nothing.
+- Observation: the fully observed grid of object ids (:data:`OBJECTS`), ``int8``
+  ``(N, N)``. The agent's cell shows the agent (with or without the key, or standing on
+  the key) instead of what lies under it, so the grid still determines the state.
+- Reward 1 on stepping onto the goal, which ends the episode (``terminated``); 0 otherwise.
+- Time limit: ``8 * N`` steps (``truncated``). An optimal episode needs at most about
+  ``6 * N`` (two room crossings for the key and the door, one for the goal), so the limit
+  never cuts an expert short.
+
+:class:`KeyDoorVectorEnv` steps ``n`` grids in one batched NumPy step behind gymnasium's
+``VectorEnv`` API, auto-resetting in the step that ends an episode (the last observation
+goes to ``info["final_obs"]``). :class:`KeyDoorEnv` is the single-env gymnasium ``Env``,
+registered as ``KeyDoor-8x8-v0``, ``KeyDoor-10x10-v0``, ``KeyDoor-12x12-v0`` and
+``KeyDoor-v0`` (any ``size >= 6`` through ``gym.make("KeyDoor-v0", size=N)``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+# Object ids of the observation grid.
+EMPTY, WALL, DOOR_LOCKED, DOOR_OPEN, KEY, GOAL, AGENT, AGENT_WITH_KEY, AGENT_ON_KEY = range(9)
+OBJECTS = ("empty", "wall", "door_locked", "door_open", "key", "goal", "agent",
+           "agent_with_key", "agent_on_key")
+UP, DOWN, LEFT, RIGHT, PICKUP, TOGGLE = range(6)
+ACTIONS = ("up", "down", "left", "right", "pickup", "toggle")
+MOVES = np.array([[-1, 0], [1, 0], [0, -1], [0, 1]], dtype=np.int64)
+MIN_SIZE = 6
+
+
+def max_steps_for(size: int) -> int:
+    """The episode step limit of a ``size x size`` grid."""
+    return 8 * size
+
+
+@dataclass
+class KeyDoorState:
+    """The full state of ``n`` grids (``(n,)`` arrays; ``layout`` is ``(n, N, N)``).
+
+    ``layout`` holds walls and the door (locked or open); the key, the goal and the agent
+    are drawn on top of it. ``key`` is ``(-1, -1)`` once picked up.
+    """
+
+    layout: np.ndarray
+    agent: np.ndarray  # (n, 2) row, column
+    key: np.ndarray  # (n, 2)
+    goal: np.ndarray  # (n, 2)
+    door: np.ndarray  # (n, 2)
+    has_key: np.ndarray  # (n,) bool
+    steps: np.ndarray  # (n,) int64
+
+    @classmethod
+    def empty(cls, n: int, size: int) -> KeyDoorState:
+        """``n`` blank grids, to be filled by :func:`sample_episode`."""
+        z = np.zeros((n, 2), dtype=np.int64)
+        return cls(np.zeros((n, size, size), dtype=np.int8), z.copy(), z.copy(), z.copy(),
+                   z.copy(), np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64))
+
+    def copy(self) -> KeyDoorState:
+        """A deep copy."""
+        return KeyDoorState(*(np.array(getattr(self, f)) for f in
+                              ("layout", "agent", "key", "goal", "door", "has_key", "steps")))
+
+
+def sample_episode(state: KeyDoorState, i: int, rng: np.random.Generator) -> None:
+    """Draw a new random episode into grid ``i`` of ``state``."""
+    size = state.layout.shape[1]
+    layout = np.zeros((size, size), dtype=np.int8)
+    wall = int(rng.integers(2, size - 2))  # both rooms at least two cells wide
+    door = int(rng.integers(size))
+    layout[:, wall] = WALL
+    layout[door, wall] = DOOR_LOCKED
+    cols_left, cols_right = np.arange(wall), np.arange(wall + 1, size)
+    start_cols, goal_cols = (cols_left, cols_right) if rng.integers(2) == 0 else \
+        (cols_right, cols_left)
+    # Two distinct cells of the start room (agent, key), one of the goal room.
+    picks = rng.choice(size * len(start_cols), size=2, replace=False)
+    agent = (picks[0] // len(start_cols), start_cols[picks[0] % len(start_cols)])
+    key = (picks[1] // len(start_cols), start_cols[picks[1] % len(start_cols)])
+    g = int(rng.integers(size * len(goal_cols)))
+    goal = (g // len(goal_cols), goal_cols[g % len(goal_cols)])
+    cells = np.array([agent, key, goal, (door, wall)], dtype=np.int64)
+    if rng.integers(2) == 1:  # a horizontal wall: transpose the whole episode
+        layout, cells = layout.T.copy(), cells[:, ::-1]
+    state.layout[i] = layout
+    state.agent[i], state.key[i], state.goal[i], state.door[i] = cells
+    state.has_key[i] = False
+    state.steps[i] = 0
+
+
+def render(state: KeyDoorState) -> np.ndarray:
+    """The ``(n, N, N)`` int8 observation grids of ``state``."""
+    n = len(state.agent)
+    rows = np.arange(n)
+    obs = state.layout.copy()
+    with_key = state.key[:, 0] >= 0
+    obs[rows[with_key], state.key[with_key, 0], state.key[with_key, 1]] = KEY
+    obs[rows, state.goal[:, 0], state.goal[:, 1]] = GOAL
+    on_key = np.all(state.agent == state.key, axis=1)
+    code = np.where(state.has_key, AGENT_WITH_KEY, np.where(on_key, AGENT_ON_KEY, AGENT))
+    obs[rows, state.agent[:, 0], state.agent[:, 1]] = code
+    return obs
+
+
+def transition(state: KeyDoorState, actions: np.ndarray) -> np.ndarray:
+    """Apply ``actions`` to every grid in place; return whether each reached the goal."""
+    n, size = len(state.agent), state.layout.shape[1]
+    rows = np.arange(n)
+    actions = np.asarray(actions, dtype=np.int64)
+    moving = actions < 4
+    target = state.agent + MOVES[np.minimum(actions, 3)]
+    inside = np.all((target >= 0) & (target < size), axis=1)
+    t = np.clip(target, 0, size - 1)
+    cell = state.layout[rows, t[:, 0], t[:, 1]]
+    free = inside & ((cell == EMPTY) | (cell == DOOR_OPEN))
+    go = moving & free
+    state.agent[go] = target[go]
+    pick = (actions == PICKUP) & ~state.has_key & np.all(state.agent == state.key, axis=1)
+    state.has_key[pick] = True
+    state.key[pick] = -1
+    near_door = np.abs(state.agent - state.door).sum(axis=1) == 1
+    locked = state.layout[rows, state.door[:, 0], state.door[:, 1]] == DOOR_LOCKED
+    toggle = (actions == TOGGLE) & state.has_key & near_door & locked
+    idx = rows[toggle]
+    state.layout[idx, state.door[idx, 0], state.door[idx, 1]] = DOOR_OPEN
+    state.steps += 1
+    return np.all(state.agent == state.goal, axis=1)
+
+
+def check_size(size: int) -> int:
+    """``size`` as an int, or ValueError when the grid would be too small for two rooms."""
+    if int(size) != size or size < MIN_SIZE:
+        raise ValueError(f"Key-Door grid size must be an integer >= {MIN_SIZE}, got {size}")
+    return int(size)
+
+
+def _spaces(size: int) -> tuple[spaces.Box, spaces.Discrete]:
+    obs = spaces.Box(0, len(OBJECTS) - 1, shape=(size, size), dtype=np.int8)
+    return obs, spaces.Discrete(len(ACTIONS))
+
+
+class KeyDoorVectorEnv(VectorEnv):
+    """``n`` Key-Door grids stepped together; same-step auto-reset.
+
+    ``reset(seed=s)`` gives env ``i`` its own generator seeded ``s + i`` (as
+    ``SyncVectorEnv`` seeds its envs), which also draws that env's later episodes.
+    """
+
+    def __init__(self, n: int, size: int = 8, max_steps: int | None = None) -> None:
+        self.size = check_size(size)
+        self.max_steps = max_steps_for(self.size) if max_steps is None else int(max_steps)
+        self.num_envs = n
+        self.single_observation_space, self.single_action_space = _spaces(self.size)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
+        self.metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
+        self.render_mode = None
+        self.closed = False
+        self.state = KeyDoorState.empty(n, self.size)
+        self.rngs = [np.random.default_rng() for _ in range(n)]
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None
+              ) -> tuple[np.ndarray, dict]:
+        """Start a new episode in every env."""
+        if seed is not None:
+            self.rngs = [np.random.default_rng(seed + i) for i in range(self.num_envs)]
+        for i, rng in enumerate(self.rngs):
+            sample_episode(self.state, i, rng)
+        return render(self.state), {}
+
+    def step(self, actions: np.ndarray) -> tuple[Any, ...]:
+        """One step of every env; ended episodes restart at once."""
+        reached = transition(self.state, actions)
+        obs = render(self.state)
+        reward = reached.astype(np.float64)
+        truncated = ~reached & (self.state.steps >= self.max_steps)
+        done = reached | truncated
+        info: dict[str, Any] = {}
+        if done.any():
+            final = np.empty(self.num_envs, dtype=object)
+            for i in np.flatnonzero(done):
+                final[i] = obs[i].copy()
+                sample_episode(self.state, i, self.rngs[i])
+            obs = render(self.state)
+            info = {"final_obs": final, "_final_obs": done}
+        return obs, reward, reached, truncated, info
+
+
+class KeyDoorEnv(gym.Env):
+    """One Key-Door grid as a gymnasium ``Env`` (see the module docstring)."""
+
+    metadata = {"render_modes": ["ansi"], "render_fps": 4}
+
+    def __init__(self, size: int = 8, max_steps: int | None = None,
+                 render_mode: str | None = None) -> None:
+        self.size = check_size(size)
+        self.max_steps = max_steps_for(self.size) if max_steps is None else int(max_steps)
+        self.observation_space, self.action_space = _spaces(self.size)
+        self.render_mode = render_mode
+        self.state = KeyDoorState.empty(1, self.size)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None
+              ) -> tuple[np.ndarray, dict]:
+        """Draw a new episode from the env's generator (seeded when ``seed`` is given)."""
+        super().reset(seed=seed)
+        sample_episode(self.state, 0, self.np_random)
+        return render(self.state)[0], {}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Apply one action."""
+        reached = bool(transition(self.state, np.array([action]))[0])
+        truncated = not reached and int(self.state.steps[0]) >= self.max_steps
+        return render(self.state)[0], float(reached), reached, truncated, {}
+
+    def render(self) -> str | None:  # type: ignore[override]
+        """The grid as text (``ansi``): ``#`` wall, ``D``/``d`` door locked/open, ``k`` key,
+        ``G`` goal, ``A`` agent (``a`` with the key, ``@`` on the key)."""
+        if self.render_mode != "ansi":
+            return None
+        chars = ".#Ddk" "GAa@"
+        return "\n".join("".join(chars[v] for v in row) for row in render(self.state)[0])
+
+
+def keydoor_size(env_id: str) -> int | None:
+    """The grid size of a registered Key-Door id, or None for any other id."""
+    try:
+        spec = gym.spec(env_id)
+    except gym.error.Error:
+        return None
+    if spec.entry_point != f"{__name__}:KeyDoorEnv":
+        return None
+    return int(spec.kwargs.get("size", 8))
+
+
+def register() -> None:
+    """Register the Key-Door ids with gymnasium (idempotent)."""
+    for size in (8, 10, 12):
+        name = f"KeyDoor-{size}x{size}-v0"
+        if name not in gym.registry:
+            gym.register(name, entry_point=f"{__name__}:KeyDoorEnv", kwargs={"size": size})
+    if "KeyDoor-v0" not in gym.registry:
+        gym.register("KeyDoor-v0", entry_point=f"{__name__}:KeyDoorEnv", kwargs={"size": 8})

@@ -1,0 +1,69 @@
+"""A Wasserstein critic as the imitation reward, added to the environment's reward.
+
+The grid world's reward is sparse, and a GAIL reward ``-log(1 - D)`` is always positive,
+which biases an agent towards long episodes (Kostrikov et al., "reward bias"). Following
+the paper (after InfoGAIL), the critic ``d(s, a)`` is trained as a WGAN critic:
+
+    loss = mean d(pi) - mean d(E) + grad_penalty * mean((||grad d(x_mix)|| - 1)^2)
+
+(the gradient penalty keeps it near 1-Lipschitz), and the policy's reward is
+
+    r = r_env + coef * (d(s, a) - m),   m = (mean d(E) + mean d(pi)) / 2
+
+over this iteration's pairs. A critic is defined up to a constant, so ``m`` centres the
+imitation term: expert-like pairs are rewarded, policy-like ones penalised, and the
+constant does not leak into a reward for merely staying alive.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from bcgail.rewards.base import Pairs
+from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
+
+
+class WassersteinCritic(GAILDiscriminator):
+    """Same schedule, minibatches and gradient penalty as GAIL's discriminator; a WGAN loss
+    and a signed reward added to the environment's.
+
+    Args:
+        coef: weight of the imitation term in the reward.
+        (the rest as :class:`GAILDiscriminator`)
+    """
+
+    uses_env_reward = True
+
+    def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
+                 generator: torch.Generator, coef: float = 1.0, trainable: bool = True,
+                 obs_categories: int | None = None) -> None:
+        super().__init__(obs_dim, act_dim, discrete, config, generator, trainable,
+                         obs_categories)
+        self.coef = coef
+        self._centre = 0.0
+
+    def loss(self, logits_expert: torch.Tensor, logits_policy: torch.Tensor) -> torch.Tensor:
+        """``mean d(pi) - mean d(E)``: minimising it raises the critic on expert pairs."""
+        return logits_policy.mean() - logits_expert.mean()
+
+    @torch.no_grad()
+    def summary(self, x_e: torch.Tensor, x_p: torch.Tensor) -> dict[str, float]:
+        """Mean critic values after training; fixes this iteration's centre ``m``."""
+        d_e, d_p = float(self.net(x_e).mean()), float(self.net(x_p).mean())
+        self._centre = 0.5 * (d_e + d_p)
+        return {"critic_expert": d_e, "critic_policy": d_p, "critic_gap": d_e - d_p}
+
+    def reward(self, policy: Pairs, env_rewards: np.ndarray) -> np.ndarray:
+        """``r_env + coef * (d(s, a) - m)``."""
+        d = self.logits(policy).numpy().astype(np.float64)
+        return (env_rewards + self.coef * (d - self._centre)).astype(np.float32)
+
+    def state_dict(self) -> dict:
+        """Network, optimiser and the current centre."""
+        return {**super().state_dict(), "centre": self._centre}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what :meth:`state_dict` returned."""
+        super().load_state_dict(state)
+        self._centre = float(state.get("centre", 0.0))

@@ -1,0 +1,168 @@
+"""The Key-Door grid world: dynamics, the batched env, gymnasium conformance, the A* expert."""
+
+from __future__ import annotations
+
+from collections import deque
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import bcgail.envs  # noqa: F401 - registers the ids
+from bcgail.envs import make_vec_env
+from bcgail.envs.keydoor import (AGENT, AGENT_ON_KEY, AGENT_WITH_KEY, DOOR_LOCKED, DOOR_OPEN,
+                                 DOWN, GOAL, KEY, LEFT, PICKUP, RIGHT, TOGGLE, UP, WALL,
+                                 KeyDoorState, KeyDoorVectorEnv, max_steps_for, render,
+                                 sample_episode, transition)
+from bcgail.experts.astar import AStarExpert
+
+
+def hand_grid() -> KeyDoorState:
+    """A 6x6 grid, vertical wall at column 3, door at row 2; agent (0, 0), key (0, 1),
+    goal (5, 5)."""
+    s = KeyDoorState.empty(1, 6)
+    s.layout[0, :, 3] = WALL
+    s.layout[0, 2, 3] = DOOR_LOCKED
+    s.agent[0], s.key[0], s.goal[0], s.door[0] = (0, 0), (0, 1), (5, 5), (2, 3)
+    return s
+
+
+def test_hand_played_episode() -> None:
+    s = hand_grid()
+    assert render(s)[0, 0, 0] == AGENT and render(s)[0, 0, 1] == KEY
+    transition(s, np.array([UP]))  # into the edge: nothing happens
+    assert tuple(s.agent[0]) == (0, 0)
+    transition(s, np.array([PICKUP]))  # not on the key
+    assert not s.has_key[0]
+    transition(s, np.array([RIGHT]))
+    assert render(s)[0, 0, 1] == AGENT_ON_KEY
+    transition(s, np.array([PICKUP]))
+    assert s.has_key[0] and render(s)[0, 0, 1] == AGENT_WITH_KEY and (render(s) == KEY).sum() == 0
+    for a in (DOWN, DOWN, RIGHT):
+        transition(s, np.array([a]))
+    assert tuple(s.agent[0]) == (2, 2)
+    transition(s, np.array([RIGHT]))  # the door is locked
+    assert tuple(s.agent[0]) == (2, 2)
+    transition(s, np.array([TOGGLE]))
+    assert s.layout[0, 2, 3] == DOOR_OPEN
+    reached = False
+    for a in (RIGHT, RIGHT, RIGHT, DOWN, DOWN, DOWN):
+        reached = bool(transition(s, np.array([a]))[0])
+    assert reached and tuple(s.agent[0]) == (5, 5)
+
+
+def test_toggle_needs_the_key_and_adjacency() -> None:
+    s = hand_grid()
+    s.agent[0] = (2, 2)
+    transition(s, np.array([TOGGLE]))
+    assert s.layout[0, 2, 3] == DOOR_LOCKED  # no key
+    s.has_key[0], s.key[0] = True, (-1, -1)
+    s.agent[0] = (1, 1)
+    transition(s, np.array([TOGGLE]))
+    assert s.layout[0, 2, 3] == DOOR_LOCKED  # not next to the door
+
+
+@pytest.mark.parametrize("size", [6, 8, 12])
+def test_random_episodes_are_well_formed(size: int) -> None:
+    s = KeyDoorState.empty(1, size)
+    rng = np.random.default_rng(size)
+    for _ in range(200):
+        sample_episode(s, 0, rng)
+        obs = render(s)[0]
+        assert (obs == GOAL).sum() == 1 and (obs == KEY).sum() == 1
+        assert (obs == AGENT).sum() == 1 and (obs == DOOR_LOCKED).sum() == 1
+        assert (obs == WALL).sum() == size - 1
+        # The wall is one full row or column, rooms at least two cells wide.
+        rows, cols = np.nonzero((obs == WALL) | (obs == DOOR_LOCKED))
+        line = cols if len(set(cols)) == 1 else rows
+        assert len(set(line)) == 1 and 2 <= line[0] <= size - 3
+        # Agent and key share a room, the goal is in the other.
+        axis = 1 if len(set(cols)) == 1 else 0
+        side = [np.sign(p[axis] - line[0]) for p in (s.agent[0], s.key[0], s.goal[0])]
+        assert side[0] == side[1] == -side[2] != 0
+
+
+def test_single_env_passes_gymnasium_check_env() -> None:
+    for env_id in ("KeyDoor-8x8-v0", "KeyDoor-10x10-v0", "KeyDoor-12x12-v0"):
+        check_env(gym.make(env_id).unwrapped, skip_render_check=True)
+    env = gym.make("KeyDoor-v0", size=7)
+    assert env.observation_space.shape == (7, 7)
+    with pytest.raises(ValueError, match=">= 6"):
+        gym.make("KeyDoor-v0", size=5)
+
+
+def test_vector_env_matches_single_envs_and_auto_resets() -> None:
+    n, size = 5, 6
+    assert isinstance(make_vec_env("KeyDoor-12x12-v0", n, seed=0), KeyDoorVectorEnv)
+    vec = KeyDoorVectorEnv(n, size)
+    singles = [gym.make("KeyDoor-v0", size=size).unwrapped for _ in range(n)]
+    obs, _ = vec.reset(seed=3)
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(env.reset(seed=3 + i)[0], obs[i])
+    rng = np.random.default_rng(0)
+    expert = [AStarExpert() for _ in range(n)]
+    ended = {"terminated": 0, "truncated": 0}
+    for t in range(300):
+        # Experts in some envs (episodes that succeed), random actions in others (time-outs).
+        act = np.array([expert[i](obs[i]) if i < 2 else rng.integers(6) for i in range(n)])
+        obs, rew, term, trunc, info = vec.step(act)
+        for i, env in enumerate(singles):
+            o, r, te, tr, _ = env.step(int(act[i]))
+            assert (r, te, tr) == (rew[i], term[i], trunc[i])
+            if te or tr:
+                np.testing.assert_array_equal(info["final_obs"][i], o)
+                o, _ = env.reset()
+            np.testing.assert_array_equal(o, obs[i])
+        ended["terminated"] += int(term.sum())
+        ended["truncated"] += int(trunc.sum())
+    assert ended["terminated"] > 10 and ended["truncated"] > 3
+    assert max_steps_for(size) == 48
+
+
+@pytest.mark.parametrize("size", [6, 8, 10, 12])
+def test_astar_solves_every_episode(size: int) -> None:
+    env = gym.make("KeyDoor-v0", size=size)
+    expert = AStarExpert()
+    for ep in range(300):
+        obs, _ = env.reset(seed=ep)
+        for _ in range(max_steps_for(size)):
+            obs, reward, terminated, truncated, _ = env.step(expert(obs))
+            if terminated or truncated:
+                break
+        assert terminated and reward == 1.0, f"episode {ep} not solved"
+
+
+def bfs_length(state: KeyDoorState) -> int:
+    """Shortest number of actions to the goal, by breadth-first search that uses the env's
+    own transition function as the model (independent of the planner's)."""
+    def key(s: KeyDoorState) -> tuple:
+        return (tuple(s.agent[0]), bool(s.has_key[0]), int(s.layout[0][tuple(s.door[0])]))
+
+    seen = {key(state)}
+    queue = deque([(state, 0)])
+    while queue:
+        s, depth = queue.popleft()
+        for a in range(6):
+            nxt = s.copy()
+            if transition(nxt, np.array([a]))[0]:
+                return depth + 1
+            k = key(nxt)
+            if k not in seen:
+                seen.add(k)
+                queue.append((nxt, depth + 1))
+    raise AssertionError("unsolvable")
+
+
+@pytest.mark.parametrize("size", [6, 7])
+def test_astar_paths_are_as_short_as_brute_force_bfs(size: int) -> None:
+    env = gym.make("KeyDoor-v0", size=size).unwrapped
+    for ep in range(60):
+        obs, _ = env.reset(seed=1000 + ep)
+        shortest = bfs_length(env.state.copy())
+        expert, steps, terminated = AStarExpert(), 0, False
+        while not terminated:
+            obs, _, terminated, truncated, _ = env.step(expert(obs))
+            steps += 1
+            assert not truncated
+        assert steps == shortest
