@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import fields
@@ -167,6 +168,27 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--bc-epochs", type=_int, default=d.bc_epochs,
                    help="maximum epochs (%(default)s)")
     _add_learner_options(tr)
+
+    rn = sub.add_parser("run", help="run a suite of experiments (resumable)", description=(
+        "Run every (task, method, seed) of a suite, one process per run, --workers at a "
+        "time. Rerunning the same command skips finished runs and resumes unfinished ones "
+        "from their checkpoints; a failed run keeps its log under OUT/logs and does not "
+        "stop the others."))
+    rn.add_argument("suite", help="a suite .toml file, or the name of one under suites/")
+    rn.add_argument("--out", required=True, help="directory for the suite's runs")
+    rn.add_argument("--workers", type=_int, default=os.cpu_count() or 1,
+                    help="runs at a time (default: the number of cores, %(default)s); with "
+                         "--backend ray and --address, the cluster's CPUs decide")
+    rn.add_argument("--backend", choices=["local", "ray"], default="local",
+                    help="local processes, or Ray tasks of one CPU each (%(default)s)")
+    rn.add_argument("--address", default=None,
+                    help="Ray cluster address (e.g. ray://host:10001 or auto); default: "
+                         "start a local Ray")
+    rn.add_argument("--list", action="store_true", help="print the runs and exit")
+    rp = sub.add_parser("report", help="tables and figures of a suite's results")
+    rp.add_argument("dir", help="the --out of `bcgail run`")
+    rp.add_argument("--out", default=None, help="where to write report.md and the figures "
+                                                "(default: DIR)")
 
     ev = sub.add_parser("eval", help="evaluate a trained run")
     ev.add_argument("--run", required=True, help="directory of `bcgail train`")
@@ -398,6 +420,38 @@ def _one_line(exc: Exception) -> str:
     return " ".join(str(exc).split())
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    """``bcgail run``: every run of a suite; exit 1 if any failed."""
+    from bcgail.runner import DONE, FAILED, last_lines, run_suite
+    from bcgail.suite import load_suite
+
+    suite = load_suite(args.suite)
+    if args.list:
+        for spec in suite.runs:
+            print(f"{spec.key}  algo={spec.config.algo} steps={spec.config.steps}")
+        return 0
+    out = Path(args.out)
+    print(f"suite {suite.name}: {len(suite.runs)} runs into {out} ({args.backend}, "
+          f"{args.workers} at a time)", file=sys.stderr)
+    states = run_suite(suite, out, args.workers, args.backend, args.address)
+    failed = [s for s in states if s.status == FAILED]
+    done = sum(s.status == DONE for s in states)
+    print(f"{done}/{len(states)} runs done, {len(failed)} failed", file=sys.stderr)
+    for s in failed:
+        print(f"failed: {s.spec.key} (exit {s.returncode}); log {s.log}: {last_lines(s.log)}",
+              file=sys.stderr)
+    return 1 if failed or done < len(states) else 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """``bcgail report``: report.md and figures from a suite's runs."""
+    from bcgail.report import write_report
+
+    path = write_report(Path(args.dir), Path(args.out) if args.out else None)
+    print(f"wrote {path}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
@@ -411,6 +465,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return cmd_train(args, args.algo)
         if args.command == "eval":
             return cmd_eval(args)
+        if args.command == "run":
+            return cmd_run(args)
+        if args.command == "report":
+            return cmd_report(args)
     except UserError as exc:
         sys.stderr.write(f"error: {_one_line(exc)}\n")
         return 2

@@ -1,0 +1,281 @@
+"""Paper-style reports of a suite's runs: ``report.md`` and one curve figure per task.
+
+- A Table-1-style table: per task and method, mean +- std return over the pooled final
+  evaluation episodes of every seed, with the expert and random anchors.
+- Expert-normalised scores ``(R - R_random) / (R_expert - R_random)``, and per method the
+  interquartile mean with a 95 % stratified-bootstrap confidence interval over tasks and
+  seeds, computed with ``rliable``.
+- Sample efficiency: the environment steps at which the training curve (mean return of
+  the episodes finished in an iteration, normalised) first reaches 0.9, as the median over
+  the seeds that got there and how many did; and the area under the normalised curve
+  (its mean over the run's steps, 1.0 = expert level from the first step).
+- Reward curves per task: mean over seeds and a min-max band, one line per method.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bcgail.atomic import write_atomic
+from bcgail.errors import UserError
+
+TARGET = 0.9  # the normalised score that counts as "reached the expert"
+
+
+@dataclass
+class RunResult:
+    """What a report needs from one finished run."""
+
+    task: str
+    method: str
+    seed: int
+    returns: list[float]
+    expert: float | None
+    random: float | None
+    steps: np.ndarray  # env steps per iteration
+    curve: np.ndarray  # training return per iteration (NaN where no episode ended)
+    budget: int
+
+    def normalise(self, x: np.ndarray | float) -> np.ndarray | float:
+        """Expert-normalised value(s); NaN without anchors."""
+        if self.expert is None or self.random is None or self.expert == self.random:
+            return np.asarray(x, dtype=float) * np.nan
+        return (np.asarray(x, dtype=float) - self.random) / (self.expert - self.random)
+
+
+def _read_curve(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    steps, values = [], []
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            if not row.get("env_steps"):
+                continue
+            steps.append(int(float(row["env_steps"])))
+            values.append(float(row["episode_return"]) if row.get("episode_return") else np.nan)
+    return np.asarray(steps), np.asarray(values)
+
+
+def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]]:
+    """The suite's description, its finished runs, and the keys of unfinished ones."""
+    meta_path = root / ".suite" / "suite.json"
+    if not meta_path.is_file():
+        raise UserError(f"{root} holds no suite (no .suite/suite.json); pass the --out of "
+                        "`bcgail run`")
+    meta = json.loads(meta_path.read_text())
+    results, missing = [], []
+    for key in meta["runs"]:
+        run = root / key
+        task, method, seed = key.rsplit("/", 2)
+        if not (run / "final.json").is_file():
+            missing.append(key)
+            continue
+        final = json.loads((run / "final.json").read_text())
+        config = json.loads((run / "config.json").read_text())
+        steps, curve = _read_curve(run / "metrics.csv")
+        results.append(RunResult(task, method, int(seed.removeprefix("seed")),
+                                 [float(r) for r in final["returns"]],
+                                 final.get("expert_return"), final.get("random_return"),
+                                 steps, curve, int(config["steps"])))
+    if not results:
+        raise UserError(f"{root}: no finished runs yet; run `bcgail run` first")
+    # Runs without demonstrations (an RL baseline) share their task's anchors.
+    anchors: dict[str, tuple[float, float]] = {}
+    for r in results:
+        if r.expert is not None and r.random is not None:
+            anchors.setdefault(r.task, (r.expert, r.random))
+    for r in results:
+        if (r.expert is None or r.random is None) and r.task in anchors:
+            r.expert, r.random = anchors[r.task]
+    return meta, results, missing
+
+
+def smooth(curve: np.ndarray, window: int) -> np.ndarray:
+    """Forward-fill iterations in which no episode ended, then a trailing moving mean."""
+    filled = curve.copy()
+    last = np.nan
+    for i, v in enumerate(filled):
+        if np.isnan(v):
+            filled[i] = last
+        else:
+            last = v
+    out = np.full_like(filled, np.nan)
+    for i in range(len(filled)):
+        chunk = filled[max(0, i - window + 1):i + 1]
+        chunk = chunk[~np.isnan(chunk)]
+        if len(chunk):
+            out[i] = chunk.mean()
+    return out
+
+
+def first_reach(r: RunResult, window: int) -> int | None:
+    """Env steps at which the smoothed normalised training curve first reaches TARGET."""
+    norm = r.normalise(smooth(r.curve, window))
+    hits = np.flatnonzero(norm >= TARGET)
+    return int(r.steps[hits[0]]) if len(hits) else None
+
+
+def area_under_curve(r: RunResult, window: int) -> float:
+    """Mean of the smoothed normalised training curve over the run's env steps."""
+    norm = np.nan_to_num(r.normalise(smooth(r.curve, window)), nan=0.0)
+    if len(norm) < 2:
+        return float(norm.mean()) if len(norm) else math.nan
+    return float(np.trapezoid(norm, r.steps) / (r.steps[-1] - r.steps[0]))
+
+
+def iqm_intervals(scores: dict[str, np.ndarray], reps: int = 2000
+                  ) -> dict[str, tuple[float, float, float]]:
+    """rliable's IQM and 95 % stratified-bootstrap CI per method (``(runs, tasks)`` arrays)."""
+    try:
+        from rliable import library as rly
+        from rliable import metrics
+    except ImportError:
+        raise UserError("reports need rliable: pip install 'bcgail[report]'") from None
+    point, interval = rly.get_interval_estimates(
+        scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=reps)
+    return {m: (float(point[m][0]), float(interval[m][0][0]), float(interval[m][1][0]))
+            for m in scores}
+
+
+def _fmt(x: float | None, digits: int = 1) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else \
+        f"{x:.{digits}f}"
+
+
+def _digits(values: list[float]) -> int:
+    scale = max((abs(v) for v in values if math.isfinite(v)), default=1.0)
+    return 3 if scale < 2 else (2 if scale < 20 else 1)
+
+
+def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], out: Path,
+                window: int) -> list[Path]:
+    """One PNG per task: mean training return over seeds with a min-max band."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise UserError("reports need matplotlib: pip install 'bcgail[report]'") from None
+    paths = []
+    for task in tasks:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        anchors = None
+        for method in methods:
+            runs = [r for r in results if r.task == task and r.method == method]
+            if not runs:
+                continue
+            n = min(len(r.steps) for r in runs)
+            curves = np.stack([smooth(r.curve, window)[:n] for r in runs])
+            steps = runs[0].steps[:n]
+            with warnings.catch_warnings():
+                # Iterations before any episode ended are NaN in every seed.
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean = np.nanmean(curves, axis=0)
+                low, high = np.nanmin(curves, axis=0), np.nanmax(curves, axis=0)
+            line, = ax.plot(steps, mean, label=f"{method} ({len(runs)} seeds)")
+            ax.fill_between(steps, low, high, color=line.get_color(), alpha=0.15, linewidth=0)
+            anchors = anchors or (runs[0].expert, runs[0].random)
+        if anchors and anchors[0] is not None:
+            ax.axhline(anchors[0], color="k", linestyle="--", linewidth=1, label="expert")
+            ax.axhline(anchors[1], color="grey", linestyle=":", linewidth=1, label="random")
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("training episode return")
+        ax.set_title(task)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = out / f"curves-{task}.png"
+        write_atomic(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_report(root: Path, out: Path | None = None, window: int = 5) -> Path:
+    """Write ``report.md`` and the curve figures for the suite in ``root``."""
+    out = root if out is None else out
+    out.mkdir(parents=True, exist_ok=True)
+    meta, results, missing = load_results(root)
+    tasks = list(dict.fromkeys(r.task for r in results))
+    methods = list(dict.fromkeys(r.method for r in results))
+    lines = [f"# {meta['name']}", "", meta.get("description", ""), "",
+             f"{len(results)} finished runs"
+             + (f"; {len(missing)} not finished: {', '.join(missing[:6])}"
+                + (", ..." if len(missing) > 6 else "") if missing else ""),
+             "", "## Final return (mean +- std over the pooled evaluation episodes)", ""]
+    lines.append("| method | " + " | ".join(tasks) + " |")
+    lines.append("|---|" + "---|" * len(tasks))
+    for method in methods:
+        cells = []
+        for task in tasks:
+            runs = [r for r in results if r.task == task and r.method == method]
+            pooled = [x for r in runs for x in r.returns]
+            d = _digits(pooled) if pooled else 1
+            cells.append(f"{np.mean(pooled):.{d}f} +- {np.std(pooled):.{d}f} ({len(runs)})"
+                         if pooled else "n/a")
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    for label, idx in (("expert", 0), ("random", 1)):
+        cells = []
+        for task in tasks:
+            r = next(r for r in results if r.task == task)
+            value = (r.expert, r.random)[idx]
+            cells.append(_fmt(value, _digits([value]) if value is not None else 1))
+        lines.append(f"| *{label}* | " + " | ".join(cells) + " |")
+    lines += ["", "(n) = seeds. Expert: the shipped demonstrations' mean return; random: a "
+              "uniform-random policy.", "",
+              "## Expert-normalised score (mean over seeds)", ""]
+    lines.append("| method | " + " | ".join(tasks) + " | IQM [95 % CI] |")
+    lines.append("|---|" + "---|" * (len(tasks) + 1))
+    n_seeds = {m: min(sum(r.task == t and r.method == m for r in results) for t in tasks)
+               for m in methods}
+    score_matrix = {}
+    for method in methods:
+        k = n_seeds[method]
+        if k > 0:
+            score_matrix[method] = np.array(
+                [[float(r.normalise(np.mean(r.returns))) for r in
+                  sorted([r for r in results if r.task == t and r.method == method],
+                         key=lambda r: r.seed)[:k]] for t in tasks]).T
+    finite = {m: s for m, s in score_matrix.items() if np.isfinite(s).all()}
+    iqm = iqm_intervals(finite) if finite else {}
+    for method in methods:
+        cells = []
+        for task in tasks:
+            runs = [r for r in results if r.task == task and r.method == method]
+            vals = [float(r.normalise(np.mean(r.returns))) for r in runs]
+            cells.append(_fmt(float(np.mean(vals)), 3) if vals else "n/a")
+        ci = iqm.get(method)
+        cells.append(f"{ci[0]:.3f} [{ci[1]:.3f}, {ci[2]:.3f}]" if ci else "n/a")
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    lines += ["", "IQM: interquartile mean over all (task, seed) scores of a method, with a "
+              "95 % stratified-bootstrap confidence interval (rliable, 2000 resamples), over "
+              "the seeds every task has.", "",
+              f"## Sample efficiency (training curve, {window}-iteration moving mean)", "",
+              f"Steps to first reach {TARGET:.0%} of the expert's normalised score: median "
+              "over the seeds that reached it, and how many did; AUC: the mean normalised "
+              "training score over the run.", ""]
+    lines.append("| method | " + " | ".join(f"{t} steps | {t} AUC" for t in tasks) + " |")
+    lines.append("|---|" + "---|---|" * len(tasks))
+    for method in methods:
+        cells = []
+        for task in tasks:
+            runs = [r for r in results if r.task == task and r.method == method]
+            if not runs:
+                cells += ["n/a", "n/a"]
+                continue
+            hits = [h for h in (first_reach(r, window) for r in runs) if h is not None]
+            cells.append(f"{int(np.median(hits)):,} ({len(hits)}/{len(runs)})" if hits
+                         else f"never (0/{len(runs)})")
+            cells.append(_fmt(float(np.mean([area_under_curve(r, window) for r in runs])), 3))
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    figures = plot_curves(results, tasks, methods, out, window)
+    lines += ["", "## Curves", ""] + [f"![{p.stem}]({p.name})" for p in figures] + [""]
+    report = out / "report.md"
+    write_atomic(report, lambda tmp: tmp.write_text("\n".join(lines)))
+    return report

@@ -1,0 +1,278 @@
+"""Running a suite: one process per run, a few at a time, locally or on a Ray cluster.
+
+Resumable by construction: a run whose directory holds ``final.json`` is done and
+skipped; any other run is started again, and ``bcgail train``'s own checkpoint resume
+continues it from its last iteration. A failed run keeps its log
+(``OUT/logs/<env>/<method>/seed<k>.log``) and does not stop the others.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from bcgail.atomic import write_json_atomic
+from bcgail.config import TrainConfig
+from bcgail.errors import UserError
+from bcgail.suite import RunSpec, Suite
+
+QUEUED, RUNNING, DONE, FAILED = "queued", "running", "done", "failed"
+
+
+@dataclass
+class RunState:
+    """Where one run stands."""
+
+    spec: RunSpec
+    out: Path
+    log: Path
+    status: str = QUEUED
+    returncode: int | None = None
+    started: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def progress(self) -> float:
+        """Fraction of the run's env steps done, from its ``metrics.csv``."""
+        if self.status == DONE:
+            return 1.0
+        path = self.out / "metrics.csv"
+        try:
+            with open(path, newline="") as f:
+                last = None
+                for last in csv.DictReader(f):
+                    pass
+            if last is None or not last.get("env_steps"):
+                return 0.0
+            return min(1.0, int(float(last["env_steps"])) / self.spec.config.steps)
+        except (OSError, ValueError, csv.Error):
+            return 0.0
+
+
+def child_command(config_path: Path, out: Path) -> list[str]:
+    """The command that runs one configured run (this interpreter, this package)."""
+    return [sys.executable, "-m", "bcgail.runner", str(config_path), str(out)]
+
+
+def prepare_states(suite: Suite, out: Path) -> list[RunState]:
+    """Write each run's config under ``OUT/.suite/`` and mark finished runs done."""
+    states = []
+    for spec in suite.runs:
+        run_dir = out / spec.key
+        state = RunState(spec, run_dir, out / "logs" / f"{spec.key}.log")
+        if (run_dir / "final.json").is_file():
+            state.status = DONE
+        states.append(state)
+    return states
+
+
+def config_file(out: Path, spec: RunSpec) -> Path:
+    """Where the runner keeps a run's config (outside the run's own directory)."""
+    return out / ".suite" / f"{spec.key}.json"
+
+
+def _launch_local(state: RunState, out: Path) -> subprocess.Popen:
+    cfg_path = config_file(out, state.spec)
+    state.log.parent.mkdir(parents=True, exist_ok=True)
+    log = open(state.log, "a")  # appended: a resumed run keeps the earlier attempts' log
+    log.write(f"--- start {time.strftime('%Y-%m-%d %H:%M:%S')}\n")
+    log.flush()
+    proc = subprocess.Popen(child_command(cfg_path, state.out), stdout=log,
+                            stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    log.close()
+    return proc
+
+
+class LiveView:
+    """Progress of every run: redrawn in place on a terminal, one line per change otherwise."""
+
+    def __init__(self, stream: TextIO, total: int, interval: float = 2.0) -> None:
+        self.stream, self.total, self.interval = stream, total, interval
+        self.tty = stream.isatty()
+        self._last = 0.0
+        self._lines = 0
+        self._seen: dict[str, str] = {}
+
+    def update(self, states: list[RunState], force: bool = False) -> None:
+        """Show the current state (at most every ``interval`` seconds unless ``force``)."""
+        counts = {s: sum(r.status == s for r in states) for s in (DONE, RUNNING, QUEUED, FAILED)}
+        summary = (f"{counts[DONE]}/{self.total} done, {counts[RUNNING]} running, "
+                   f"{counts[QUEUED]} queued, {counts[FAILED]} failed")
+        if not self.tty:
+            for r in states:
+                if self._seen.get(r.spec.key) != r.status:
+                    self._seen[r.spec.key] = r.status
+                    if r.status != QUEUED:
+                        self.stream.write(f"[{r.status}] {r.spec.key}  ({summary})\n")
+            self.stream.flush()
+            return
+        now = time.monotonic()
+        if not force and now - self._last < self.interval:
+            return
+        self._last = now
+        lines = [summary]
+        for r in states:
+            if r.status == RUNNING:
+                elapsed = time.monotonic() - (r.started or now)
+                lines.append(f"  running {r.spec.key:<44} {100 * r.progress():5.1f} %  "
+                             f"{elapsed:6.0f} s")
+            elif r.status == FAILED:
+                lines.append(f"  FAILED  {r.spec.key:<44} see {r.log}")
+        if self._lines:
+            self.stream.write(f"\x1b[{self._lines}F\x1b[J")  # back up and clear
+        self.stream.write("\n".join(lines) + "\n")
+        self.stream.flush()
+        self._lines = len(lines)
+
+
+def run_suite(suite: Suite, out: Path, workers: int, backend: str = "local",
+              address: str | None = None, stream: TextIO = sys.stderr,
+              poll: float = 0.5) -> list[RunState]:
+    """Run every unfinished run of ``suite`` into ``out``; return the final states."""
+    if workers < 1:
+        raise UserError(f"--workers must be positive, got {workers}")
+    if backend not in ("local", "ray"):
+        raise UserError(f"unknown backend {backend!r}; choose local or ray")
+    if backend == "local" and address is not None:
+        raise UserError("--address applies to --backend ray only")
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out} is a file; pass a directory")
+    states = prepare_states(suite, out)
+    for st in states:
+        path = config_file(out, st.spec)
+        if path.is_file():
+            saved = json.loads(path.read_text())
+            if saved != st.spec.config.to_dict() and st.status != DONE:
+                # The suite changed under an unfinished run: restart it from scratch would
+                # lose work silently, so refuse and say which run.
+                raise UserError(f"{out}: the suite's config for {st.spec.key} differs from the "
+                                "one it was started with; restore the suite or pass a new --out")
+    for st in states:
+        write_json_atomic(config_file(out, st.spec), st.spec.config.to_dict())
+    write_json_atomic(out / ".suite" / "suite.json",
+                      {"name": suite.name, "description": suite.description,
+                       "path": str(suite.path), "runs": [s.spec.key for s in states]})
+    view = LiveView(stream, len(states))
+    view.update(states, force=True)
+    if backend == "local":
+        _run_local(states, out, workers, view, poll)
+    else:
+        _run_ray(states, out, workers, address, view, poll)
+    view.update(states, force=True)
+    return states
+
+
+def _run_local(states: list[RunState], out: Path, workers: int, view: LiveView,
+               poll: float) -> None:
+    queue = [s for s in states if s.status == QUEUED]
+    running: dict[str, tuple[RunState, subprocess.Popen]] = {}
+    try:
+        while queue or running:
+            while queue and len(running) < workers:
+                st = queue.pop(0)
+                running[st.spec.key] = (st, _launch_local(st, out))
+                st.status, st.started = RUNNING, time.monotonic()
+            for key, (st, proc) in list(running.items()):
+                code = proc.poll()
+                if code is not None:
+                    _finish(st, code)
+                    del running[key]
+            view.update(states)
+            time.sleep(poll)
+    finally:
+        # Interrupted: stop the children; rerunning the command resumes them.
+        for st, proc in running.values():
+            proc.terminate()
+            proc.wait(timeout=30)
+            st.status = QUEUED
+
+
+def _finish(st: RunState, code: int) -> None:
+    st.returncode = code
+    st.status = DONE if code == 0 and (st.out / "final.json").is_file() else FAILED
+
+
+def _run_ray(states: list[RunState], out: Path, workers: int, address: str | None,
+             view: LiveView, poll: float) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise UserError("--backend ray needs Ray: pip install 'bcgail[ray]'") from None
+    started_here = not ray.is_initialized()
+    if started_here:
+        # An existing cluster by address, else a local Ray with `workers` CPUs.
+        ray.init(address=address, num_cpus=None if address else workers,
+                 include_dashboard=False, log_to_driver=False)
+    run_remote = ray.remote(num_cpus=1)(_ray_task)
+    try:
+        pending = {}
+        for st in states:
+            if st.status == QUEUED:
+                ref = run_remote.remote(child_command(config_file(out, st.spec), st.out),
+                                        str(st.log))
+                pending[ref] = st
+        # Ray schedules them as CPUs free up; those submitted are shown as running.
+        for st in pending.values():
+            st.status, st.started = RUNNING, time.monotonic()
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=poll)
+            for ref in ready:
+                st = pending.pop(ref)
+                try:
+                    code = ray.get(ref)
+                except Exception as exc:  # noqa: BLE001 - a lost worker is one failed run
+                    st.log.parent.mkdir(parents=True, exist_ok=True)
+                    with open(st.log, "a") as f:
+                        f.write(f"ray task failed: {exc}\n")
+                    code = -1
+                _finish(st, code)
+            view.update(states)
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+def _ray_task(command: list[str], log_path: str) -> int:
+    """Body of one Ray task: run the child command, logging to ``log_path``."""
+    Path(log_path).parent.mkdir(parents=True, exist_ok=True)
+    with open(log_path, "a") as log:
+        log.write(f"--- start {time.strftime('%Y-%m-%d %H:%M:%S')} (ray)\n")
+        log.flush()
+        return subprocess.call(command, stdout=log, stderr=subprocess.STDOUT)
+
+
+def last_lines(path: Path, n: int = 3) -> str:
+    """The last ``n`` non-empty lines of a log (for failure reports)."""
+    try:
+        lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
+    except OSError:
+        return "(no log)"
+    return " | ".join(lines[-n:])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Child entry point: ``python -m bcgail.runner CONFIG_JSON OUT`` trains one run."""
+    from bcgail import training
+
+    args = sys.argv[1:] if argv is None else argv
+    config = TrainConfig.from_dict(json.loads(Path(args[0]).read_text()))
+    out = Path(args[1])
+    prep = training.prepare(config, out)
+    final = training.run(prep)
+    print(json.dumps({k: final.get(k) for k in ("return_mean", "return_std", "env_steps",
+                                                "normalized_score")}))
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(2)

@@ -1,0 +1,147 @@
+"""Experiments as data: a suite file names tasks, methods, seeds and settings.
+
+A suite is a TOML file::
+
+    name = "keydoor"
+    description = "..."
+    seeds = [0, 1, 2]
+
+    [defaults]              # TrainConfig fields for every run (optional)
+    eval_episodes = 20
+
+    [[tasks]]
+    env = "KeyDoor-8x8-v0"
+    steps = 1_000_000       # any TrainConfig field, for this task's runs
+
+    [[methods]]
+    name = "bc"             # the label in reports and run directories
+    algo = "bc-gail"
+    alpha = 1.0             # any TrainConfig field, for this method's runs
+
+Every (task, method, seed) is one run, configured by the env's own defaults
+(:meth:`TrainConfig.for_env`), then ``defaults``, the task's fields, the method's fields
+and the seed, in that order. Its directory is ``OUT/<env>/<method>/seed<k>``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from bcgail.config import TrainConfig
+from bcgail.errors import UserError
+
+SUITES_DIR = Path(__file__).resolve().parents[2] / "suites"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a suite."""
+
+    task: str
+    method: str
+    seed: int
+    config: TrainConfig
+
+    @property
+    def key(self) -> str:
+        """``<env>/<method>/seed<k>``: the run's directory under the suite's output."""
+        return f"{self.task}/{self.method}/seed{self.seed}"
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A parsed, validated suite."""
+
+    name: str
+    description: str
+    path: Path
+    runs: list[RunSpec]
+
+
+def resolve_suite_path(name_or_path: str) -> Path:
+    """A suite file path, or the shipped suite of that name under ``suites/``."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    shipped = SUITES_DIR / f"{name_or_path}.toml"
+    if shipped.is_file():
+        return shipped
+    known = sorted(p.stem for p in SUITES_DIR.glob("*.toml")) if SUITES_DIR.is_dir() else []
+    raise UserError(f"no suite file {name_or_path!r}; pass a .toml path or one of: "
+                    f"{', '.join(known) or '(none shipped)'}")
+
+
+def _fields(table: dict[str, Any], where: str, allowed: set[str]) -> dict[str, Any]:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise UserError(f"{where}: unknown settings {unknown}; use TrainConfig field names "
+                        "(the `bcgail train` flags with _ for -)")
+    return dict(table)
+
+
+def load_suite(name_or_path: str) -> Suite:
+    """Parse and validate a suite; every run's config is checked before anything runs."""
+    path = resolve_suite_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise UserError(f"cannot read suite {path} ({exc}); fix the TOML") from None
+    top = {"name", "description", "seeds", "defaults", "tasks", "methods"}
+    unknown = sorted(set(data) - top)
+    if unknown:
+        raise UserError(f"{path}: unknown top-level keys {unknown}; expected {sorted(top)}")
+    config_names = {f.name for f in fields(TrainConfig)} - {"env", "seed"}
+    seeds = data.get("seeds", [0])
+    if (not isinstance(seeds, list) or not seeds
+            or not all(isinstance(s, int) and s >= 0 for s in seeds)):
+        raise UserError(f"{path}: seeds must be a non-empty list of non-negative integers")
+    defaults = _fields(data.get("defaults", {}), f"{path} [defaults]", config_names)
+    tasks, methods = data.get("tasks", []), data.get("methods", [])
+    if not tasks or not methods:
+        raise UserError(f"{path}: a suite needs at least one [[tasks]] and one [[methods]]")
+    runs: list[RunSpec] = []
+    labels: set[str] = set()
+    for m in methods:
+        if "name" not in m or "algo" not in m:
+            raise UserError(f"{path}: every [[methods]] entry needs a name and an algo")
+        if m["name"] in labels:
+            raise UserError(f"{path}: method name {m['name']!r} appears twice")
+        labels.add(m["name"])
+    for t in tasks:
+        if "env" not in t:
+            raise UserError(f"{path}: every [[tasks]] entry needs an env")
+        task_fields = _fields({k: v for k, v in t.items() if k != "env"},
+                              f"{path} task {t['env']}", config_names)
+        for m in methods:
+            method_fields = _fields({k: v for k, v in m.items() if k != "name"},
+                                    f"{path} method {m['name']}", config_names)
+            for seed in seeds:
+                # Later layers override earlier ones: defaults, task, method, seed.
+                merged = {**defaults, **task_fields, **method_fields, "seed": seed}
+                try:
+                    config = TrainConfig.for_env(t["env"], **merged)
+                except TypeError as exc:
+                    raise UserError(f"{path}: {exc}") from None
+                validate_run(config, f"{path}: {t['env']} / {m['name']}")
+                runs.append(RunSpec(t["env"], m["name"], seed, config))
+    # Seed-major order: a suite stopped half-way has every (task, method) at seed 0 first.
+    order = {seed: i for i, seed in enumerate(seeds)}
+    runs.sort(key=lambda r: order[r.seed])
+    return Suite(str(data.get("name", path.stem)), str(data.get("description", "")), path,
+                 runs)
+
+
+def validate_run(config: TrainConfig, where: str) -> None:
+    """The checks :func:`bcgail.training.prepare` makes that need no files or envs."""
+    from bcgail.envs import check_env_id
+    from bcgail.training import method_for
+
+    try:
+        config.validate()
+        method_for(config.algo)
+        check_env_id(config.env)
+    except UserError as exc:
+        raise UserError(f"{where}: {exc}") from None
