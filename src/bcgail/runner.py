@@ -11,8 +11,10 @@ from __future__ import annotations
 import csv
 import json
 import os
+import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -168,8 +170,22 @@ def run_suite(suite: Suite, out: Path, workers: int, backend: str = "local",
     return states
 
 
+def _stop_on_sigterm() -> None:
+    """Make ``kill`` (SIGTERM) stop the runner like Ctrl-C, so its children are stopped too.
+
+    Background jobs ignore SIGINT, so SIGTERM is how a user stops a runner started with
+    ``nohup ... &``; without this the runner would die and leave its runs going.
+    """
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, handler)
+
+
 def _run_local(states: list[RunState], out: Path, workers: int, view: LiveView,
                poll: float) -> None:
+    _stop_on_sigterm()
     queue = [s for s in states if s.status == QUEUED]
     running: dict[str, tuple[RunState, subprocess.Popen]] = {}
     try:
@@ -209,6 +225,7 @@ def _run_ray(states: list[RunState], out: Path, workers: int, address: str | Non
         # An existing cluster by address, else a local Ray with `workers` CPUs.
         ray.init(address=address, num_cpus=None if address else workers,
                  include_dashboard=False, log_to_driver=False)
+    _stop_on_sigterm()
     run_remote = ray.remote(num_cpus=1)(_ray_task)
     try:
         pending = {}

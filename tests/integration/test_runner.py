@@ -121,3 +121,34 @@ def test_ray_backend_matches_local(tmp_path: Path, cartpole_demos_file: Path) ->
     assert finals(remote) == finals(local)
     assert "(ray)" in (remote / "logs/CartPole-v1/bc-gail/seed0.log").read_text()
     assert FAILED not in [s.status for s in states]
+
+
+def test_sigterm_stops_the_runner_and_its_runs(tmp_path: Path,
+                                               cartpole_demos_file: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = tmp_path / "long.toml"
+    path.write_text(SUITE.format(demos=cartpole_demos_file).replace("steps = 1024",
+                                                                    "steps = 400000"))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "bcgail", "run", str(path), "--out",
+                             str(out), "--workers", "2"], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list(out.glob("*/*/seed*/metrics.csv")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert list(out.glob("*/*/seed*/metrics.csv")), "no run started"
+    proc.send_signal(signal.SIGTERM)  # what `kill` sends; background jobs ignore SIGINT
+    proc.wait(timeout=60)
+    assert proc.returncode == 130
+    time.sleep(0.5)
+    alive = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            if str(out).encode() in cmdline.read_bytes():
+                alive.append(cmdline.parent.name)
+        except OSError:
+            pass
+    assert not alive, f"runs left running: {alive}"
