@@ -16,9 +16,9 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TextIO
 
 from bcgail.atomic import write_json_atomic
 from bcgail.config import TrainConfig
@@ -38,7 +38,6 @@ class RunState:
     status: str = QUEUED
     returncode: int | None = None
     started: float | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def progress(self) -> float:
         """Fraction of the run's env steps done, from its ``metrics.csv``."""
