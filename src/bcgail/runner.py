@@ -78,12 +78,17 @@ def config_file(out: Path, spec: RunSpec) -> Path:
     return out / ".suite" / f"{spec.key}.json"
 
 
+def _log_start(log: TextIO, suffix: str = "") -> None:
+    """Mark the start of an attempt in a run's log (resumed runs have several)."""
+    log.write(f"--- start {time.strftime('%Y-%m-%d %H:%M:%S')}{suffix}\n")
+    log.flush()
+
+
 def _launch_local(state: RunState, out: Path) -> subprocess.Popen:
     cfg_path = config_file(out, state.spec)
     state.log.parent.mkdir(parents=True, exist_ok=True)
     log = open(state.log, "a")  # appended: a resumed run keeps the earlier attempts' log
-    log.write(f"--- start {time.strftime('%Y-%m-%d %H:%M:%S')}\n")
-    log.flush()
+    _log_start(log)
     proc = subprocess.Popen(child_command(cfg_path, state.out), stdout=log,
                             stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     log.close()
@@ -258,8 +263,7 @@ def _ray_task(command: list[str], log_path: str) -> int:
     """Body of one Ray task: run the child command, logging to ``log_path``."""
     Path(log_path).parent.mkdir(parents=True, exist_ok=True)
     with open(log_path, "a") as log:
-        log.write(f"--- start {time.strftime('%Y-%m-%d %H:%M:%S')} (ray)\n")
-        log.flush()
+        _log_start(log, " (ray)")
         return subprocess.call(command, stdout=log, stderr=subprocess.STDOUT)
 
 

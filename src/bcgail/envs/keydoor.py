@@ -103,17 +103,20 @@ def sample_episode(state: KeyDoorState, i: int, rng: np.random.Generator) -> Non
     state.steps[i] = 0
 
 
-def render(state: KeyDoorState) -> np.ndarray:
-    """The ``(n, N, N)`` int8 observation grids of ``state``."""
-    n = len(state.agent)
-    rows = np.arange(n)
-    obs = state.layout.copy()
-    with_key = state.key[:, 0] >= 0
-    obs[rows[with_key], state.key[with_key, 0], state.key[with_key, 1]] = KEY
-    obs[rows, state.goal[:, 0], state.goal[:, 1]] = GOAL
-    on_key = np.all(state.agent == state.key, axis=1)
-    code = np.where(state.has_key, AGENT_WITH_KEY, np.where(on_key, AGENT_ON_KEY, AGENT))
-    obs[rows, state.agent[:, 0], state.agent[:, 1]] = code
+def render(state: KeyDoorState, rows: np.ndarray | None = None) -> np.ndarray:
+    """The int8 observation grids of ``state``: ``(n, N, N)``, or ``(len(rows), N, N)``
+    for the grids ``rows`` only."""
+    rows = np.arange(len(state.agent)) if rows is None else np.asarray(rows)
+    out = np.arange(len(rows))
+    obs = state.layout[rows]  # fancy indexing: a copy
+    key, goal, agent = state.key[rows], state.goal[rows], state.agent[rows]
+    with_key = key[:, 0] >= 0
+    obs[out[with_key], key[with_key, 0], key[with_key, 1]] = KEY
+    obs[out, goal[:, 0], goal[:, 1]] = GOAL
+    on_key = np.all(agent == key, axis=1)
+    code = np.where(state.has_key[rows], AGENT_WITH_KEY,
+                    np.where(on_key, AGENT_ON_KEY, AGENT))
+    obs[out, agent[:, 0], agent[:, 1]] = code
     return obs
 
 
@@ -193,10 +196,11 @@ class KeyDoorVectorEnv(VectorEnv):
         info: dict[str, Any] = {}
         if done.any():
             final = np.empty(self.num_envs, dtype=object)
-            for i in np.flatnonzero(done):
+            ended = np.flatnonzero(done)
+            for i in ended:
                 final[i] = obs[i].copy()
                 sample_episode(self.state, i, self.rngs[i])
-            obs = render(self.state)
+            obs[ended] = render(self.state, ended)  # only the grids that restarted
             info = {"final_obs": final, "_final_obs": done}
         return obs, reward, reached, truncated, info
 
