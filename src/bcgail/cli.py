@@ -13,7 +13,7 @@ from typing import Any, NoReturn
 
 from bcgail.algos.registry import METHODS
 from bcgail.atomic import can_create
-from bcgail.config import CRITICS, LEARNERS, TrainConfig
+from bcgail.config import CRITICS, ENCODERS, LEARNERS, TrainConfig
 from bcgail.errors import NumericalError, UserError
 
 
@@ -63,6 +63,10 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
                    help=f"entropy bonus ({d.entropy_coef})")
     g.add_argument("--shared-trunk", action="store_true",
                    help="one trunk for actor and critic instead of two separate nets")
+    g.add_argument("--encoder", default=None, choices=ENCODERS,
+                   help="mlp: MLPs on the (one-hot) observation; conv: an 8-channel, "
+                        "2-layer 3x3 convolution over a grid of object ids before the "
+                        "policy, value and critic (mlp; Key-Door: conv)")
     g.add_argument("--eval-episodes", type=_int, default=d.eval_episodes,
                    help="episodes of the final evaluation (%(default)s)")
     g.add_argument("--eval-deterministic", action="store_true",

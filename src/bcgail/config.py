@@ -15,6 +15,7 @@ PAPER_BUDGETS = {"Hopper-v5": 1_000_000, "Reacher-v5": 2_000_000, "Ant-v5": 3_00
 
 LEARNERS = ("ppo", "a2c", "reinforce")
 CRITICS = ("bce", "wasserstein")
+ENCODERS = ("mlp", "conv")
 
 # Expert trajectories per Key-Door grid size, as in the paper (other sizes: 200).
 KEYDOOR_DEMOS = {8: 200, 10: 350, 12: 500}
@@ -43,7 +44,7 @@ def env_defaults(env_id: str) -> dict[str, Any]:
             "critic": "wasserstein", "imitation_coef": 0.1, "disc_hidden": 64,
             "disc_batch": 256, "disc_warmup_iterations": 0, "disc_epochs": 1,
             "half_life": None, "half_life_steps": 200_000,
-            "n_demos": KEYDOOR_DEMOS.get(size, 200), "steps": 1_000_000}
+            "encoder": "conv", "n_demos": KEYDOOR_DEMOS.get(size, 200), "steps": 1_000_000}
 
 
 @dataclass
@@ -73,6 +74,9 @@ class TrainConfig:
     entropy_coef: float = 0.0
     max_grad_norm: float = 0.5
     shared_trunk: bool = False
+    # "mlp": MLPs on the observation; "conv": a small convolution over a grid of object
+    # ids, shared by policy and value, and one in the critic (the grid world's setting)
+    encoder: str = "mlp"
     normalize_reward: bool = True
     # observation filter: frozen from this iteration on (None: never frozen)
     freeze_obs_norm_at: int | None = 10
@@ -149,6 +153,9 @@ class TrainConfig:
             value = getattr(self, name)
             if value <= 0:
                 raise UserError(f"--{name.replace('_', '-')} must be positive, got {value}")
+        if self.encoder not in ENCODERS:
+            raise UserError(f"unknown encoder {self.encoder!r}; choose one of "
+                            f"{', '.join(ENCODERS)}")
         if self.critic not in CRITICS:
             raise UserError(f"unknown critic {self.critic!r}; choose one of {', '.join(CRITICS)}")
         if not self.imitation_coef > 0 or not math.isfinite(self.imitation_coef):

@@ -29,7 +29,7 @@ from bcgail.learners.policy_gradient import make_policy_gradient
 from bcgail.learners.ppo import make_ppo
 from bcgail.metrics import MetricsLogger, truncate_metrics
 from bcgail.nets.agent import Agent
-from bcgail.nets.policy import obs_categories, space_dims
+from bcgail.nets.policy import grid_shape, obs_categories, space_dims
 from bcgail.rewards.base import EnvReward
 from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
 from bcgail.rewards.red import RED, SAIL, REDConfig
@@ -130,6 +130,9 @@ def prepare(config: TrainConfig, out: str | Path) -> Prepared:
         # The filter is fitted to the expert states for BC and kept for GAIL (see _run_loop).
         config.freeze_obs_norm_at = 0
     env = make_env(config.env)
+    if config.encoder == "conv" and grid_shape(env.observation_space) is None:
+        raise UserError(f"--encoder conv needs a 2-D grid of object ids, not observations "
+                        f"{env.observation_space}; use --encoder mlp")
     demos = None
     if method.needs_demos:
         if config.demos is None:
@@ -212,7 +215,7 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
               checkpoint: dict[str, Any] | None) -> tuple[Agent, int]:
     envs = make_vec_env(cfg.env, cfg.n_envs, cfg.seed, cfg.env_workers)
     agent = Agent.for_spaces(envs.single_observation_space, envs.single_action_space,
-                             shared=cfg.shared_trunk)
+                             shared=cfg.shared_trunk, encoder=cfg.encoder)
     if method.pretrain_bc and checkpoint is None:
         assert demos is not None
         _fit_bc(cfg, agent, demos, generator, out)  # a resumed run has these weights already
@@ -249,6 +252,7 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
     """The reward model a method names, built from the run's settings."""
     obs_dim, act_dim, discrete = space_dims(observation_space, action_space)
     categories = obs_categories(observation_space)
+    grid = grid_shape(observation_space) if cfg.encoder == "conv" else None
 
     def discriminator() -> GAILDiscriminator:
         config = DiscriminatorConfig(cfg.disc_hidden, cfg.disc_lr, cfg.disc_batch,
@@ -257,10 +261,10 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
         if cfg.critic == "wasserstein":
             return WassersteinCritic(obs_dim, act_dim, discrete, config, generator,
                                      cfg.imitation_coef, not cfg.frozen_discriminator,
-                                     categories)
+                                     categories, grid)
         return GAILDiscriminator(obs_dim, act_dim, discrete, config, generator,
                                  trainable=not cfg.frozen_discriminator,
-                                 obs_categories=categories)
+                                 obs_categories=categories, grid=grid)
 
     def red() -> RED:
         return RED(obs_dim, act_dim, discrete,
@@ -313,7 +317,7 @@ def _run_bc(cfg: TrainConfig, demos: Demonstrations | None, generator: torch.Gen
             logger: MetricsLogger, on_iteration: Callable[[dict[str, Any]], None] | None,
             out: Path) -> Agent:
     assert demos is not None
-    agent = Agent.for_spaces(*_spaces(cfg.env), shared=cfg.shared_trunk)
+    agent = Agent.for_spaces(*_spaces(cfg.env), shared=cfg.shared_trunk, encoder=cfg.encoder)
 
     def on_epoch(rec: dict[str, float]) -> None:
         row = {"iteration": rec["epoch"], "env_steps": 0, "bc_loss": rec["train_loss"],

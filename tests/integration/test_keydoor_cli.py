@@ -30,6 +30,7 @@ def test_astar_demos_then_each_grid_method(tmp_path: Path) -> None:
         # The grid's defaults: REINFORCE, a Wasserstein critic added to the env reward.
         assert config["learner"] == "reinforce" and config["normalize_reward"] is False
         assert config["critic"] == "wasserstein" and config["epochs"] == 1
+        assert config["encoder"] == "conv"
         final = json.loads((out / "final.json").read_text())
         assert 0.0 <= final["return_mean"] <= 1.0 and final["env_steps"] == 512
         header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
@@ -47,4 +48,6 @@ def test_grid_refusals(tmp_path: Path) -> None:
                               "--out", str(out)), "invalid choice")
     assert_clean_error(bcgail("train", "--env", "KeyDoor-8x8-v0", "--imitation-coef", "0",
                               "--out", str(out)), "--imitation-coef must be a positive")
+    assert_clean_error(bcgail("train", "--env", "CartPole-v1", "--algo", "reinforce", "--encoder",
+                              "conv", "--out", str(out)), "--encoder conv needs a 2-D grid")
     assert not out.exists() and not (tmp_path / "x.npz").exists()

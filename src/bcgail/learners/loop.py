@@ -84,6 +84,7 @@ class OnPolicyLoop:
                  rng: np.random.Generator, generator: torch.Generator, seed: int = 0) -> None:
         self.envs, self.agent, self.learner = envs, agent, learner
         self.reward_model, self.schedule, self.expert = reward_model, schedule, expert
+        self._static_expert: Pairs | None = None
         self.settings, self.generator = settings, generator
         self.collector = RolloutCollector(envs, agent.normalizer, settings.n_steps, rng, seed)
         self.return_norm = ReturnStdNormalizer(envs.num_envs, settings.gamma)
@@ -128,6 +129,20 @@ class OnPolicyLoop:
         self.generator.set_state(state["torch_rng"])
         self.collector.restart(self.seed + 7919 * self.iteration)
 
+    def _expert_pairs(self) -> Pairs:
+        """The expert's pairs through the agent's current filter (which their states never
+        update). Once the filter is static the same object is returned, so that reward
+        models can keep what they derive from it."""
+        assert self.expert is not None
+        norm = self.agent.normalizer
+        static = not norm.enabled or norm.frozen
+        if static and self._static_expert is not None:
+            return self._static_expert
+        obs, actions = self.expert
+        pairs = Pairs(self.agent.normalize_flat(obs), actions, obs.reshape(len(obs), -1))
+        self._static_expert = pairs if static else None
+        return pairs
+
     def step(self) -> dict[str, Any]:
         """One iteration; returns its metrics row."""
         s, j, agent = self.settings, self.iteration, self.agent
@@ -140,9 +155,7 @@ class OnPolicyLoop:
                              rollout.raw_obs.reshape(n, -1))
         expert_pairs = None
         if self.expert is not None:
-            # Same filter as the agent's own states, and it is not updated by them.
-            expert_pairs = Pairs(agent.normalize_flat(self.expert[0]), self.expert[1],
-                                 self.expert[0].reshape(len(self.expert[0]), -1))
+            expert_pairs = self._expert_pairs()
         row: dict[str, Any] = dict(self.reward_model.update(policy_pairs, expert_pairs, j))
         rewards = self.reward_model.reward(policy_pairs, rollout.env_rewards.reshape(n))
         rewards = rewards.reshape(rollout.env_rewards.shape)

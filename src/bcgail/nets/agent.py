@@ -9,9 +9,10 @@ import numpy as np
 import torch
 
 from bcgail.atomic import write_atomic
+from bcgail.config import ENCODERS
 from bcgail.errors import UserError
 from bcgail.nets.normalizer import ObservationNormalizer
-from bcgail.nets.policy import ActorCritic, obs_categories, space_dims
+from bcgail.nets.policy import ActorCritic, grid_shape, obs_categories, space_dims
 
 
 class Agent:
@@ -23,11 +24,19 @@ class Agent:
 
     @classmethod
     def for_spaces(cls, observation_space: gym.Space, action_space: gym.Space,
-                   shared: bool = False) -> Agent:
-        """A freshly initialised agent for these spaces."""
+                   shared: bool = False, encoder: str = "mlp") -> Agent:
+        """A freshly initialised agent for these spaces (``encoder``: "mlp" or "conv", the
+        latter for 2-D grids of object ids only)."""
         obs_dim, act_dim, discrete = space_dims(observation_space, action_space)
         categories = obs_categories(observation_space)
-        policy = ActorCritic(obs_dim, act_dim, discrete, shared=shared, categories=categories)
+        grid = grid_shape(observation_space)
+        if encoder not in ENCODERS:
+            raise UserError(f"unknown encoder {encoder!r}; choose one of {', '.join(ENCODERS)}")
+        if encoder == "conv" and grid is None:
+            raise UserError(f"--encoder conv needs a 2-D grid of object ids, not observations "
+                            f"{observation_space}; use --encoder mlp")
+        policy = ActorCritic(obs_dim, act_dim, discrete, shared=shared, categories=categories,
+                             encoder=encoder, grid=grid)
         # Grids of object ids are one-hot encoded by the nets, never normalised.
         return cls(policy, ObservationNormalizer(observation_space.shape,
                                                  enabled=categories is None),
@@ -47,7 +56,8 @@ class Agent:
                          "enabled": bool(norm["enabled"])},
             "spec": {"obs_shape": list(self.obs_shape), "obs_dim": self.policy.obs_dim,
                      "act_dim": self.policy.act_dim, "discrete": self.policy.discrete,
-                     "shared": self.policy.shared, "categories": self.policy.categories or 0},
+                     "shared": self.policy.shared, "categories": self.policy.categories or 0,
+                     "encoder": self.policy.encoder},
         }
 
     def save(self, path: str | Path) -> None:
@@ -67,8 +77,12 @@ class Agent:
     def from_state_dict(cls, state: dict) -> Agent:
         """A new agent built and filled from :meth:`state_dict` output."""
         spec = state["spec"]
+        obs_shape = tuple(spec["obs_shape"])
+        encoder = spec.get("encoder", "mlp")
         policy = ActorCritic(spec["obs_dim"], spec["act_dim"], spec["discrete"],
-                             shared=spec["shared"], categories=spec.get("categories") or None)
+                             shared=spec["shared"], categories=spec.get("categories") or None,
+                             encoder=encoder,
+                             grid=obs_shape if encoder == "conv" else None)  # type: ignore[arg-type]
         agent = cls(policy, ObservationNormalizer(tuple(spec["obs_shape"])),
                     tuple(spec["obs_shape"]))
         agent.load_state_dict(state)

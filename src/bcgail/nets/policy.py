@@ -6,6 +6,7 @@ the shared trunk with two heads that the paper's text describes.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -15,6 +16,8 @@ import torch
 from torch import nn
 from torch.distributions import Categorical, Normal
 
+from bcgail.config import ENCODERS
+from bcgail.nets.grid import GridConv
 from bcgail.nets.mlp import OneHot, mlp, numpy_forward, numpy_layers, one_hot_numpy
 
 LOG_2PI = math.log(2 * math.pi)
@@ -27,6 +30,13 @@ def obs_categories(observation_space: gym.Space) -> int | None:
             and np.issubdtype(observation_space.dtype, np.integer)
             and np.all(observation_space.low == 0)):
         return int(np.max(observation_space.high)) + 1
+    return None
+
+
+def grid_shape(observation_space: gym.Space) -> tuple[int, int] | None:
+    """``(H, W)`` when observations are a 2-D grid of object ids, else None."""
+    if obs_categories(observation_space) is not None and len(observation_space.shape) == 2:
+        return int(observation_space.shape[0]), int(observation_space.shape[1])
     return None
 
 
@@ -51,16 +61,34 @@ class ActorCritic(nn.Module):
         shared: one trunk for both heads instead of two separate nets.
         categories: observations are ``obs_dim`` integer ids in ``[0, categories)``,
             one-hot encoded before the first layer.
+        encoder: "mlp" (the inputs, one-hot if categorical, go straight to the MLPs) or
+            "conv" (a :class:`GridConv` over the one-hot grid before each net; one
+            shared by both when ``shared``).
+        grid: the grid's ``(H, W)``; needed by the "conv" encoder.
     """
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool = False,
                  hidden: tuple[int, ...] = (64, 64), shared: bool = False,
-                 categories: int | None = None) -> None:
+                 categories: int | None = None, encoder: str = "mlp",
+                 grid: tuple[int, int] | None = None) -> None:
         super().__init__()
         self.obs_dim, self.act_dim, self.discrete, self.shared = obs_dim, act_dim, discrete, shared
-        self.categories = categories
-        self.encode: nn.Module = OneHot(categories) if categories else nn.Identity()
-        sizes = [obs_dim * (categories or 1), *hidden]
+        self.categories, self.encoder, self.grid = categories, encoder, grid
+        if encoder == "conv":
+            if categories is None or grid is None or grid[0] * grid[1] != obs_dim:
+                raise ValueError("the conv encoder needs a 2-D grid of object ids")
+            conv = GridConv(grid, categories)
+            self.encode: nn.Module = conv
+            # Separate by default: value regression on noisy Monte-Carlo returns through
+            # a shared encoder held in-framework BC on 8x8 at 4 % success.
+            self.value_encode: nn.Module = conv if shared else GridConv(grid, categories)
+            sizes = [conv.out_dim, *hidden]
+        elif encoder == "mlp":
+            self.encode = OneHot(categories) if categories else nn.Identity()
+            self.value_encode = self.encode  # stateless: nothing to share or separate
+            sizes = [obs_dim * (categories or 1), *hidden]
+        else:
+            raise ValueError(f"unknown encoder {encoder!r}; choose one of {ENCODERS}")
         if shared:
             trunk = nn.Sequential(*mlp(sizes), nn.Tanh())
             self.actor = nn.Sequential(trunk, mlp([hidden[-1], act_dim], out_gain=0.01))
@@ -90,13 +118,40 @@ class ActorCritic(nn.Module):
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         """State value, one per row."""
-        return self.critic(self.encode(obs)).squeeze(-1)
+        return self.critic(self.value_encode(obs)).squeeze(-1)
 
-    def snapshot(self) -> NumpyPolicy:
-        """A NumPy copy of the current weights for fast rollouts."""
+    def snapshot(self) -> NumpyPolicy | TorchPolicy:
+        """A frozen copy of the current weights for rollouts: NumPy for MLPs (several
+        times cheaper per call than torch at these sizes), torch for convolutions."""
         log_std = None if self.discrete else self.log_std.detach().numpy().astype(np.float32)
+        if self.encoder == "conv":
+            return TorchPolicy(copy.deepcopy(self).requires_grad_(False), log_std,
+                               self.discrete)
         return NumpyPolicy(numpy_layers(self.actor), numpy_layers(self.critic),
                            log_std, self.discrete, self.categories)
+
+
+def sample_actions(out: np.ndarray, log_std: np.ndarray | None, discrete: bool,
+                   rng: np.random.Generator, deterministic: bool
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Actions and their log-probabilities from the actor's output (logits or means)."""
+    if discrete:
+        logits = out - out.max(axis=-1, keepdims=True)
+        logp_all = logits - np.log(np.exp(logits).sum(axis=-1, keepdims=True))
+        if deterministic:
+            action = logp_all.argmax(axis=-1)
+        else:
+            # Gumbel-max: one vectorised draw instead of a per-row choice.
+            action = (logp_all + rng.gumbel(size=logp_all.shape)).argmax(axis=-1)
+        logp = np.take_along_axis(logp_all, action[:, None], axis=-1)[:, 0]
+        return action, logp.astype(np.float32)
+    assert log_std is not None
+    if deterministic:
+        return out, np.zeros(out.shape[0], dtype=np.float32)
+    noise = rng.standard_normal(out.shape, dtype=np.float32)
+    action = out + np.exp(log_std) * noise
+    logp = -0.5 * (noise**2).sum(-1) - log_std.sum() - 0.5 * out.shape[-1] * LOG_2PI
+    return action, logp.astype(np.float32)
 
 
 @dataclass
@@ -116,24 +171,30 @@ class NumpyPolicy:
             ) -> tuple[np.ndarray, np.ndarray]:
         """Sample actions for a batch of normalised observations; return (action, logp)."""
         out = numpy_forward(self.actor_layers, self._encode(obs))
-        if self.discrete:
-            logits = out - out.max(axis=-1, keepdims=True)
-            logp_all = logits - np.log(np.exp(logits).sum(axis=-1, keepdims=True))
-            if deterministic:
-                action = logp_all.argmax(axis=-1)
-            else:
-                # Gumbel-max: one vectorised draw instead of a per-row choice.
-                action = (logp_all + rng.gumbel(size=logp_all.shape)).argmax(axis=-1)
-            logp = np.take_along_axis(logp_all, action[:, None], axis=-1)[:, 0]
-            return action, logp.astype(np.float32)
-        assert self.log_std is not None
-        if deterministic:
-            return out, np.zeros(out.shape[0], dtype=np.float32)
-        noise = rng.standard_normal(out.shape, dtype=np.float32)
-        action = out + np.exp(self.log_std) * noise
-        logp = -0.5 * (noise**2).sum(-1) - self.log_std.sum() - 0.5 * out.shape[-1] * LOG_2PI
-        return action, logp.astype(np.float32)
+        return sample_actions(out, self.log_std, self.discrete, rng, deterministic)
 
     def value(self, obs: np.ndarray) -> np.ndarray:
         """State values for a batch of normalised observations."""
         return numpy_forward(self.critic_layers, self._encode(obs))[..., 0]
+
+
+@dataclass
+class TorchPolicy:
+    """Frozen copy of an :class:`ActorCritic` with a convolutional encoder, evaluated in
+    torch without gradients; the same interface as :class:`NumpyPolicy`."""
+
+    net: ActorCritic
+    log_std: np.ndarray | None
+    discrete: bool
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, rng: np.random.Generator, deterministic: bool = False
+            ) -> tuple[np.ndarray, np.ndarray]:
+        """Sample actions for a batch of normalised observations; return (action, logp)."""
+        out = self.net.actor(self.net.encode(torch.as_tensor(obs))).numpy()
+        return sample_actions(out, self.log_std, self.discrete, rng, deterministic)
+
+    @torch.no_grad()
+    def value(self, obs: np.ndarray) -> np.ndarray:
+        """State values for a batch of normalised observations."""
+        return self.net.value(torch.as_tensor(obs)).numpy()

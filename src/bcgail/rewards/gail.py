@@ -8,6 +8,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from bcgail.nets.grid import GridPairNet
 from bcgail.nets.mlp import mlp
 from bcgail.rewards.base import Pairs
 
@@ -71,19 +72,28 @@ class GAILDiscriminator:
         trainable: False freezes the random initial network (the frozen-discriminator
             ablation).
         obs_categories: states are grids of this many object ids, one-hot encoded.
+        grid: the grid's ``(H, W)`` to read the one-hot state with a convolution
+            (:class:`GridPairNet`) instead of an MLP; needs ``obs_categories``.
     """
 
     uses_env_reward = False
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
                  generator: torch.Generator, trainable: bool = True,
-                 obs_categories: int | None = None) -> None:
+                 obs_categories: int | None = None, grid: tuple[int, int] | None = None
+                 ) -> None:
         self.config, self.generator, self.trainable = config, generator, trainable
         self.n_actions = act_dim if discrete else None
         self.obs_categories = obs_categories
         h = config.hidden
-        self.net = mlp([obs_dim * (obs_categories or 1) + act_dim, h, h, 1])
+        self.net: torch.nn.Module
+        if grid is not None:
+            assert obs_categories is not None, "a grid critic needs categorical states"
+            self.net = GridPairNet(grid, obs_categories, act_dim, h)
+        else:
+            self.net = mlp([obs_dim * (obs_categories or 1) + act_dim, h, h, 1])
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.lr, fused=True)
+        self._expert_cache: tuple[Pairs, torch.Tensor] | None = None
 
     def epochs_at(self, iteration: int) -> int:
         """Discriminator epochs after rollout ``iteration`` (more during the warm-up)."""
@@ -93,9 +103,13 @@ class GAILDiscriminator:
     def update(self, policy: Pairs, expert: Pairs | None, iteration: int) -> dict[str, float]:
         """Train for this iteration's epochs; one epoch pairs expert and policy minibatches."""
         assert expert is not None, "GAIL needs expert pairs"
-        x_p, x_e = self._inputs(policy), self._inputs(expert)
+        x_p, x_e = self._inputs(policy), self._expert_inputs(expert)
+        # Metrics (and the Wasserstein centre) on at most as many expert rows as policy
+        # rows, evenly spaced: the grid world's 11k one-hot expert pairs through the
+        # critic each iteration cost more than its training steps did.
+        stride = max(1, len(x_e) // len(x_p))
         if not self.trainable:
-            return self.summary(x_e, x_p)
+            return self.summary(x_e[::stride], x_p)
         # Equal-sized expert and policy minibatches (the penalty mixes them row by row).
         bs = min(self.config.batch_size, len(x_p), len(x_e))
         n_batches = min(len(x_p), len(x_e)) // bs
@@ -115,7 +129,7 @@ class GAILDiscriminator:
                 self.optimizer.step()
                 total += loss.detach()
                 steps += 1
-        return {"disc_loss": float(total) / max(steps, 1), **self.summary(x_e, x_p)}
+        return {"disc_loss": float(total) / max(steps, 1), **self.summary(x_e[::stride], x_p)}
 
     def loss(self, logits_expert: torch.Tensor, logits_policy: torch.Tensor) -> torch.Tensor:
         """The loss of one minibatch pair, before the gradient penalty (BCE here)."""
@@ -123,6 +137,13 @@ class GAILDiscriminator:
 
     def _inputs(self, pairs: Pairs) -> torch.Tensor:
         return pairs_tensor(pairs, self.n_actions, self.obs_categories)
+
+    def _expert_inputs(self, expert: Pairs) -> torch.Tensor:
+        # The loop hands over the same Pairs object while its filter is static: encode
+        # those pairs once instead of every iteration.
+        if self._expert_cache is None or self._expert_cache[0] is not expert:
+            self._expert_cache = (expert, self._inputs(expert))
+        return self._expert_cache[1]
 
     @torch.no_grad()
     def summary(self, x_e: torch.Tensor, x_p: torch.Tensor) -> dict[str, float]:

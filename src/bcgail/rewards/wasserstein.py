@@ -37,9 +37,10 @@ class WassersteinCritic(GAILDiscriminator):
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
                  generator: torch.Generator, coef: float = 1.0, trainable: bool = True,
-                 obs_categories: int | None = None) -> None:
+                 obs_categories: int | None = None, grid: tuple[int, int] | None = None
+                 ) -> None:
         super().__init__(obs_dim, act_dim, discrete, config, generator, trainable,
-                         obs_categories)
+                         obs_categories, grid)
         self.coef = coef
         self._centre = 0.0
 

@@ -1,0 +1,80 @@
+"""Convolutional encoders for grids of object ids (the Key-Door observation).
+
+An MLP over the flat one-hot grid has to learn every layout's cells separately. A small
+convolution is translation-equivariant, so "key to my left" means the same thing anywhere
+on the grid. Cloned from 180 of the 8x8 A* demos (``benchmarks/keydoor_encoders.py``),
+the MLP predicts the expert's action on unseen layouts 53 % of the time and the 8-channel,
+2-layer encoder below 80 %; 16 channels gained 2 points of accuracy for twice the cost.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from bcgail.nets.mlp import mlp
+
+CHANNELS = 8
+LAYERS = 2
+# The critic is retrained every iteration with a gradient penalty (a double backward
+# through the convolution), which made a 2-layer critic cost more than the whole policy
+# update; it only has to tell expert pairs from the current policy's, so it gets less.
+CRITIC_CHANNELS = 8
+CRITIC_LAYERS = 1
+
+
+class GridConv(nn.Module):
+    """Flat ids ``(batch, H * W)`` -> one-hot channels -> 3x3 convolutions -> flat features.
+
+    Args:
+        shape: the grid's ``(H, W)``.
+        categories: number of object ids.
+        channels: channels of each convolution.
+        layers: number of convolutions (padding keeps the grid's size).
+    """
+
+    def __init__(self, shape: tuple[int, int], categories: int, channels: int = CHANNELS,
+                 layers: int = LAYERS) -> None:
+        super().__init__()
+        self.shape, self.categories = (int(shape[0]), int(shape[1])), categories
+        convs: list[nn.Module] = []
+        c_in = categories
+        for _ in range(layers):
+            conv = nn.Conv2d(c_in, channels, 3, padding=1)
+            nn.init.orthogonal_(conv.weight, gain=2 ** 0.5)
+            nn.init.zeros_(conv.bias)
+            convs += [conv, nn.ReLU()]
+            c_in = channels
+        self.convs = nn.Sequential(*convs)
+        self.out_dim = channels * self.shape[0] * self.shape[1]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        ids = x.long().reshape(-1, *self.shape)
+        channels = nn.functional.one_hot(ids, self.categories).permute(0, 3, 1, 2).float()
+        return self.convs(channels).flatten(1)
+
+    def from_one_hot(self, x: torch.Tensor) -> torch.Tensor:
+        """The same encoder applied to an already one-hot (or mixed) grid
+        ``(batch, H * W * categories)``, cell-major as :func:`one_hot` flattens it."""
+        grid = x.reshape(-1, *self.shape, self.categories).permute(0, 3, 1, 2)
+        return self.convs(grid).flatten(1)
+
+
+class GridPairNet(nn.Module):
+    """A critic ``d(s, a)`` over a one-hot grid state and an action, as one flat input.
+
+    It reads the same ``[one-hot state, action]`` rows as the MLP discriminator, so the
+    gradient penalty's mixes of expert and policy rows work unchanged: the state part
+    goes through a :class:`GridConv`, the action joins after it.
+    """
+
+    def __init__(self, shape: tuple[int, int], categories: int, act_dim: int,
+                 hidden: int) -> None:
+        super().__init__()
+        self.encoder = GridConv(shape, categories, CRITIC_CHANNELS, CRITIC_LAYERS)
+        self.state_dim = shape[0] * shape[1] * categories
+        self.head = mlp([self.encoder.out_dim + act_dim, hidden, hidden, 1])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        features = self.encoder.from_one_hot(x[:, :self.state_dim])
+        return self.head(torch.cat([features, x[:, self.state_dim:]], dim=1))
