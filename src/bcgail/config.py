@@ -25,7 +25,9 @@ def env_defaults(env_id: str) -> dict[str, Any]:
     """The settings in which ``env_id`` departs from the MuJoCo defaults (none for MuJoCo).
 
     The Key-Door grid world (method.md section 5) uses REINFORCE on a sparse reward with
-    a Wasserstein critic added to it. The paper gives no learner settings for it; these
+    a Wasserstein critic added to it, and here a small convolution over the one-hot grid
+    (``encoder="conv"``, see :mod:`bcgail.nets.grid`). The paper gives no learner settings
+    for it; these
     were chosen in short runs on the 8x8 grid: 64 batched envs x 32 steps per iteration,
     one gradient pass in 16 minibatches (so that the BC term gets enough steps), lr 1e-3,
     entropy bonus 0.01, no reward normalisation (the env reward keeps its meaning next to

@@ -6,7 +6,7 @@
   interquartile mean with a 95 % stratified-bootstrap confidence interval over tasks and
   seeds, computed with ``rliable``.
 - Sample efficiency: the environment steps at which the training curve (mean return of
-  the episodes finished in an iteration, normalised) first reaches 0.9, as the median over
+  the episodes that ended in the last 5 iterations, normalised) first reaches 0.9, as the median over
   the seeds that got there and how many did; and the area under the normalised curve
   (its mean over the run's steps, 1.0 = expert level from the first step).
 - Reward curves per task: mean over seeds and a min-max band, one line per method.
@@ -26,6 +26,7 @@ import numpy as np
 
 from bcgail.atomic import write_atomic
 from bcgail.errors import UserError
+from bcgail.paper import paper_normalised
 
 TARGET = 0.9  # the normalised score that counts as "reached the expert"
 
@@ -43,6 +44,7 @@ class RunResult:
     steps: np.ndarray  # env steps per iteration
     curve: np.ndarray  # training return per iteration (NaN where no episode ended)
     budget: int
+    episodes: np.ndarray | None = None  # episodes that ended in each iteration
 
     def normalise(self, x: np.ndarray | float) -> np.ndarray | float:
         """Expert-normalised value(s); NaN without anchors."""
@@ -51,15 +53,16 @@ class RunResult:
         return (np.asarray(x, dtype=float) - self.random) / (self.expert - self.random)
 
 
-def _read_curve(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    steps, values = [], []
+def _read_curve(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    steps, values, counts = [], [], []
     with open(path, newline="") as f:
         for row in csv.DictReader(f):
             if not row.get("env_steps"):
                 continue
             steps.append(int(float(row["env_steps"])))
             values.append(float(row["episode_return"]) if row.get("episode_return") else np.nan)
-    return np.asarray(steps), np.asarray(values)
+            counts.append(float(row["episodes"]) if row.get("episodes") else 1.0)
+    return np.asarray(steps), np.asarray(values), np.asarray(counts)
 
 
 def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]]:
@@ -78,11 +81,11 @@ def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]
             continue
         final = json.loads((run / "final.json").read_text())
         config = json.loads((run / "config.json").read_text())
-        steps, curve = _read_curve(run / "metrics.csv")
+        steps, curve, counts = _read_curve(run / "metrics.csv")
         results.append(RunResult(task, method, int(seed.removeprefix("seed")),
                                  [float(r) for r in final["returns"]],
                                  final.get("expert_return"), final.get("random_return"),
-                                 steps, curve, int(config["steps"])))
+                                 steps, curve, int(config["steps"]), counts))
     if not results:
         raise UserError(f"{root}: no finished runs yet; run `bcgail run` first")
     # Runs without demonstrations (an RL baseline) share their task's anchors.
@@ -96,34 +99,40 @@ def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]
     return meta, results, missing
 
 
-def smooth(curve: np.ndarray, window: int) -> np.ndarray:
-    """Forward-fill iterations in which no episode ended, then a trailing moving mean."""
-    filled = curve.copy()
+def smooth(curve: np.ndarray, window: int, counts: np.ndarray | None = None) -> np.ndarray:
+    """Mean return of the episodes that ended in the last ``window`` iterations, each
+    episode counted once (``counts``: episodes per iteration; 1 each if not given).
+
+    NaN until ``window`` iterations have passed: the first iteration only sees the
+    episodes that ended early, which in the grid world are the successes (a BC-pretrained
+    policy "reached" 100 % at 2,048 steps that way). Where a full window holds no
+    episode, the last value carries on.
+    """
+    ended = ~np.isnan(curve)
+    weights = np.where(ended, 1.0 if counts is None else counts, 0.0)
+    totals = np.concatenate([[0.0], np.cumsum(np.where(ended, curve, 0.0) * weights)])
+    sizes = np.concatenate([[0.0], np.cumsum(weights)])
+    window = max(1, min(window, len(curve)))
+    out = np.full(len(curve), np.nan)
     last = np.nan
-    for i, v in enumerate(filled):
-        if np.isnan(v):
-            filled[i] = last
-        else:
-            last = v
-    out = np.full_like(filled, np.nan)
-    for i in range(len(filled)):
-        chunk = filled[max(0, i - window + 1):i + 1]
-        chunk = chunk[~np.isnan(chunk)]
-        if len(chunk):
-            out[i] = chunk.mean()
+    for i in range(window - 1, len(curve)):
+        n = sizes[i + 1] - sizes[i + 1 - window]
+        if n > 0:
+            last = (totals[i + 1] - totals[i + 1 - window]) / n
+        out[i] = last
     return out
 
 
 def first_reach(r: RunResult, window: int) -> int | None:
     """Env steps at which the smoothed normalised training curve first reaches TARGET."""
-    norm = r.normalise(smooth(r.curve, window))
+    norm = r.normalise(smooth(r.curve, window, r.episodes))
     hits = np.flatnonzero(norm >= TARGET)
     return int(r.steps[hits[0]]) if len(hits) else None
 
 
 def area_under_curve(r: RunResult, window: int) -> float:
     """Mean of the smoothed normalised training curve over the run's env steps."""
-    norm = np.nan_to_num(r.normalise(smooth(r.curve, window)), nan=0.0)
+    norm = np.nan_to_num(r.normalise(smooth(r.curve, window, r.episodes)), nan=0.0)
     if len(norm) < 2:
         return float(norm.mean()) if len(norm) else math.nan
     return float(np.trapezoid(norm, r.steps) / (r.steps[-1] - r.steps[0]))
@@ -172,7 +181,7 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
             if not runs:
                 continue
             n = min(len(r.steps) for r in runs)
-            curves = np.stack([smooth(r.curve, window)[:n] for r in runs])
+            curves = np.stack([smooth(r.curve, window, r.episodes)[:n] for r in runs])
             steps = runs[0].steps[:n]
             with warnings.catch_warnings():
                 # Iterations before any episode ended are NaN in every seed.
@@ -195,6 +204,33 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def paper_section(results: list[RunResult], tasks: list[str], methods: list[str]
+                  ) -> list[str]:
+    """Our normalised scores beside the paper's Table 1 (each normalised with its own
+    expert and random rows), for the tasks and methods the paper has; else nothing."""
+    pairs = [(t, m) for t in tasks for m in methods if paper_normalised(t, m) is not None]
+    if not pairs:
+        return []
+    shown = [t for t in tasks if any(p[0] == t for p in pairs)]
+    lines = ["## Beside the paper (expert-normalised: ours / paper's Table 1)", "",
+             "| method | " + " | ".join(shown) + " |", "|---|" + "---|" * len(shown)]
+    for method in methods:
+        if all(paper_normalised(t, method) is None for t in shown):
+            continue
+        cells = []
+        for task in shown:
+            theirs = paper_normalised(task, method)
+            runs = [r for r in results if r.task == task and r.method == method]
+            ours = np.mean([float(r.normalise(np.mean(r.returns))) for r in runs]) \
+                if runs else math.nan
+            cells.append(f"{_fmt(float(ours), 2)} / {_fmt(theirs, 2)}")
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    lines += ["", "The paper's experts are stronger than ours and its budgets are 1M (Hopper), "
+              "2M (Reacher) and 3M steps; a suite with smaller budgets compares learning "
+              "speed more than final scores.", ""]
+    return lines
 
 
 def write_report(root: Path, out: Path | None = None, window: int = 5) -> Path:
@@ -255,11 +291,14 @@ def write_report(root: Path, out: Path | None = None, window: int = 5) -> Path:
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
     lines += ["", "IQM: interquartile mean over all (task, seed) scores of a method, with a "
               "95 % stratified-bootstrap confidence interval (rliable, 2000 resamples), over "
-              "the seeds every task has.", "",
-              f"## Sample efficiency (training curve, {window}-iteration moving mean)", "",
-              f"Steps to first reach {TARGET:.0%} of the expert's normalised score: median "
-              "over the seeds that reached it, and how many did; AUC: the mean normalised "
-              "training score over the run.", ""]
+              "the seeds every task has.", ""]
+    lines += paper_section(results, tasks, methods)
+    lines += ["## Sample efficiency", "",
+              f"Training curve: the mean return of the episodes that ended in the last "
+              f"{window} iterations (from the {window}th iteration on). Steps to first reach "
+              f"{TARGET:.0%} of the expert's normalised score: median over the seeds that "
+              "reached it, and how many did; AUC: the mean normalised training score over "
+              "the run.", ""]
     lines.append("| method | " + " | ".join(f"{t} steps | {t} AUC" for t in tasks) + " |")
     lines.append("|---|" + "---|---|" * len(tasks))
     for method in methods:

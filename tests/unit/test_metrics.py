@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+import numpy as np
+
 from bcgail.metrics import COLUMNS, MetricsLogger, read_metrics, steps_to_reach
 
 
@@ -16,3 +18,16 @@ def test_logger_writes_rows_and_steps_to_reach(tmp_path: Path) -> None:
     assert steps_to_reach(rows, 90.0) == 300
     assert steps_to_reach(rows, 10.0) == 100
     assert steps_to_reach(rows, 100.0) is None
+
+
+def test_report_curve_counts_each_episode_once_and_waits_for_a_full_window() -> None:
+    from bcgail.report import smooth
+
+    # Iteration 0 ends only 12 quick successes; iteration 1 ends 52 time-outs.
+    curve = np.array([1.0, 0.0, np.nan, 0.5, 0.5])
+    counts = np.array([12, 52, 0, 4, 4])
+    out = smooth(curve, 2, counts)
+    assert np.isnan(out[0])  # not "100 % at the first iteration"
+    np.testing.assert_allclose(out[1:], [12 / 64, 0.0, 2 / 4, 0.5])
+    # Without counts every iteration weighs one; windows longer than the run shrink.
+    np.testing.assert_allclose(smooth(np.array([1.0, 0.0]), 5), [np.nan, 0.5])
