@@ -59,11 +59,12 @@ def test_ids_and_one_hot_inputs_give_the_same_features() -> None:
 
 
 def test_conv_critic_separates_expert_from_policy() -> None:
+    torch.manual_seed(0)  # the nets' initial weights come from torch's global generator
     rng = np.random.default_rng(3)
     obs = rng.integers(0, 9, size=(512, 36)).astype(np.float32)
     expert = Pairs(obs, np.ones(512, dtype=np.int64), obs)
     policy = Pairs(obs, np.full(512, 4, dtype=np.int64), obs)
-    critic = WassersteinCritic(36, 6, True, DiscriminatorConfig(hidden=16, epochs=20,
+    critic = WassersteinCritic(36, 6, True, DiscriminatorConfig(hidden=16, epochs=40,
                                                                 warmup_iterations=0),
                                torch.Generator().manual_seed(0), obs_categories=9,
                                grid=(6, 6))

@@ -20,6 +20,7 @@ def grid_pairs(n: int, seed: int, action: int) -> Pairs:
 
 
 def test_critic_loss_sign_and_centred_reward() -> None:
+    torch.manual_seed(0)  # the net's initial weights come from torch's global generator
     critic = WassersteinCritic(16, 6, True, DiscriminatorConfig(hidden=16, epochs=30,
                                                                 warmup_iterations=0),
                                torch.Generator().manual_seed(0), coef=0.5, obs_categories=9)
