@@ -13,6 +13,7 @@ from bcgail.nets.policy import TorchPolicy
 from bcgail.rewards.base import Pairs
 from bcgail.rewards.gail import DiscriminatorConfig
 from bcgail.rewards.wasserstein import WassersteinCritic
+from tests.unit.test_wasserstein import assert_snapshot_matches
 
 
 def conv_agent(size: int) -> Agent:
@@ -24,14 +25,8 @@ def conv_agent(size: int) -> Agent:
 def test_conv_snapshot_matches_the_policy_and_survives_save_load(tmp_path) -> None:
     agent = conv_agent(7)
     obs = np.random.default_rng(0).integers(0, 9, size=(11, 49)).astype(np.float32)
-    snap = agent.policy.snapshot()
+    snap, _, logp = assert_snapshot_matches(agent, obs)
     assert isinstance(snap, TorchPolicy)
-    actions, logp = snap.act(obs, np.random.default_rng(1))
-    with torch.no_grad():
-        lp, _ = agent.policy.log_prob_entropy(torch.from_numpy(obs), torch.from_numpy(actions))
-        values = agent.policy.value(torch.from_numpy(obs)).numpy()
-    np.testing.assert_allclose(logp, lp.numpy(), atol=1e-5)
-    np.testing.assert_allclose(snap.value(obs), values, atol=1e-5)
     # The snapshot is frozen: training the policy afterwards does not move it.
     with torch.no_grad():
         for p in agent.policy.parameters():

@@ -19,6 +19,19 @@ def grid_pairs(n: int, seed: int, action: int) -> Pairs:
     return Pairs(obs, np.full(n, action, dtype=np.int64), obs)
 
 
+def assert_snapshot_matches(agent: Agent, obs: np.ndarray) -> tuple:
+    """The rollout snapshot's log-probabilities and values equal the torch policy's;
+    returns the snapshot, its sampled actions and their log-probabilities."""
+    snap = agent.policy.snapshot()
+    actions, logp = snap.act(obs, np.random.default_rng(1))
+    with torch.no_grad():
+        lp, _ = agent.policy.log_prob_entropy(torch.from_numpy(obs), torch.from_numpy(actions))
+        values = agent.policy.value(torch.from_numpy(obs)).numpy()
+    np.testing.assert_allclose(logp, lp.numpy(), atol=1e-5)
+    np.testing.assert_allclose(snap.value(obs), values, atol=1e-5)
+    return snap, actions, logp
+
+
 def test_critic_loss_sign_and_centred_reward() -> None:
     torch.manual_seed(0)  # the net's initial weights come from torch's global generator
     critic = WassersteinCritic(16, 6, True, DiscriminatorConfig(hidden=16, epochs=30,
@@ -43,13 +56,7 @@ def test_one_hot_policy_numpy_snapshot_matches_torch() -> None:
     agent = Agent.for_spaces(space, KeyDoorVectorEnv(1, 6).single_action_space)
     assert not agent.normalizer.enabled  # ids are one-hot encoded, never normalised
     obs = np.random.default_rng(0).integers(0, 9, size=(7, 36)).astype(np.float32)
-    snap = agent.policy.snapshot()
-    actions, logp = snap.act(obs, np.random.default_rng(1))
-    with torch.no_grad():
-        lp, _ = agent.policy.log_prob_entropy(torch.from_numpy(obs), torch.from_numpy(actions))
-        values = agent.policy.value(torch.from_numpy(obs)).numpy()
-    np.testing.assert_allclose(logp, lp.numpy(), atol=1e-5)
-    np.testing.assert_allclose(snap.value(obs), values, atol=1e-5)
+    assert_snapshot_matches(agent, obs)
     # And the agent survives a save / load round trip with its encoder.
     restored = Agent.from_state_dict(agent.state_dict())
     assert restored.policy.categories == 9 and not restored.normalizer.enabled
