@@ -9,7 +9,6 @@ import numpy as np
 import torch
 
 from bcgail.atomic import write_atomic
-from bcgail.config import ENCODERS
 from bcgail.errors import UserError
 from bcgail.nets.normalizer import ObservationNormalizer
 from bcgail.nets.policy import ActorCritic, grid_shape, obs_categories, space_dims
@@ -29,12 +28,8 @@ class Agent:
         latter for 2-D grids of object ids only)."""
         obs_dim, act_dim, discrete = space_dims(observation_space, action_space)
         categories = obs_categories(observation_space)
+        # The config and training.prepare refuse a bad --encoder before anything is built.
         grid = grid_shape(observation_space)
-        if encoder not in ENCODERS:
-            raise UserError(f"unknown encoder {encoder!r}; choose one of {', '.join(ENCODERS)}")
-        if encoder == "conv" and grid is None:
-            raise UserError(f"--encoder conv needs a 2-D grid of object ids, not observations "
-                            f"{observation_space}; use --encoder mlp")
         policy = ActorCritic(obs_dim, act_dim, discrete, shared=shared, categories=categories,
                              encoder=encoder, grid=grid)
         # Grids of object ids are one-hot encoded by the nets, never normalised.

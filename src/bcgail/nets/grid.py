@@ -49,9 +49,7 @@ class GridConv(nn.Module):
         self.out_dim = channels * self.shape[0] * self.shape[1]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        ids = x.long().reshape(-1, *self.shape)
-        channels = nn.functional.one_hot(ids, self.categories).permute(0, 3, 1, 2).float()
-        return self.convs(channels).flatten(1)
+        return self.from_one_hot(nn.functional.one_hot(x.long(), self.categories).float())
 
     def from_one_hot(self, x: torch.Tensor) -> torch.Tensor:
         """The same encoder applied to an already one-hot (or mixed) grid
