@@ -39,6 +39,13 @@ def _float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
 
 
+def _names(text: str) -> list[str]:
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"{text!r} names nothing; give comma-separated names")
+    return names
+
+
 def _add_learner_options(p: argparse.ArgumentParser) -> None:
     d = TrainConfig()
     g = p.add_argument_group(
@@ -190,9 +197,14 @@ def build_parser() -> argparse.ArgumentParser:
                          "start a local Ray")
     rn.add_argument("--list", action="store_true", help="print the runs and exit")
     rp = sub.add_parser("report", help="tables and figures of a suite's results")
-    rp.add_argument("dir", help="the --out of `bcgail run`")
+    rp.add_argument("dirs", nargs="+", metavar="DIR",
+                    help="the --out of `bcgail run`; several are pooled into one report")
     rp.add_argument("--out", default=None, help="where to write report.md and the figures "
-                                                "(default: DIR)")
+                                                "(default: the first DIR)")
+    rp.add_argument("--tasks", type=_names, default=None,
+                    help="comma-separated envs to keep, in this order (default: all)")
+    rp.add_argument("--methods", type=_names, default=None,
+                    help="comma-separated method labels to keep, in this order (default: all)")
 
     ev = sub.add_parser("eval", help="evaluate a trained run")
     ev.add_argument("--run", required=True, help="directory of `bcgail train`")
@@ -451,7 +463,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     """``bcgail report``: report.md and figures from a suite's runs."""
     from bcgail.report import write_report
 
-    path = write_report(Path(args.dir), Path(args.out) if args.out else None)
+    path = write_report([Path(d) for d in args.dirs], Path(args.out) if args.out else None,
+                        tasks=args.tasks, methods=args.methods)
     print(f"wrote {path}")
     return 0
 

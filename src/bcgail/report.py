@@ -18,6 +18,7 @@ import csv
 import json
 import math
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -86,9 +87,11 @@ def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]
                                  [float(r) for r in final["returns"]],
                                  final.get("expert_return"), final.get("random_return"),
                                  steps, curve, int(config["steps"]), counts))
-    if not results:
-        raise UserError(f"{root}: no finished runs yet; run `bcgail run` first")
-    # Runs without demonstrations (an RL baseline) share their task's anchors.
+    return meta, results, missing
+
+
+def _share_anchors(results: list[RunResult]) -> None:
+    """Runs without demonstrations (an RL baseline) take their task's anchors."""
     anchors: dict[str, tuple[float, float]] = {}
     for r in results:
         if r.expert is not None and r.random is not None:
@@ -96,7 +99,52 @@ def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]
     for r in results:
         if (r.expert is None or r.random is None) and r.task in anchors:
             r.expert, r.random = anchors[r.task]
-    return meta, results, missing
+
+
+def _pick(wanted: Sequence[str] | None, present: list[str], what: str) -> list[str]:
+    """``wanted`` in its own order, refusing names no directory has; else ``present``."""
+    if wanted is None:
+        return present
+    unknown = [w for w in wanted if w not in present]
+    if unknown:
+        raise UserError(f"no runs of {what} {', '.join(unknown)}; the directories have: "
+                        f"{', '.join(present)}")
+    return list(dict.fromkeys(wanted))
+
+
+def collect_results(roots: Sequence[Path], tasks: Sequence[str] | None = None,
+                    methods: Sequence[str] | None = None
+                    ) -> tuple[list[dict[str, Any]], list[RunResult], list[str],
+                               list[str], list[str]]:
+    """Finished runs of one or more suite directories, kept to ``tasks`` and ``methods``.
+
+    Returns the suites' descriptions, the runs, the unfinished keys, and the tasks and
+    methods in report order. A (task, method, seed) found in two directories is refused:
+    a report pools seeds, and the same seed twice would count one run double.
+    """
+    metas, pooled, missing = [], [], []
+    for root in roots:
+        meta, results, unfinished = load_results(root)
+        metas.append(meta)
+        pooled += results
+        missing += unfinished
+    task_names = _pick(tasks, list(dict.fromkeys(r.task for r in pooled)), "task")
+    method_names = _pick(methods, list(dict.fromkeys(r.method for r in pooled)), "method")
+    kept = [r for r in pooled if r.task in task_names and r.method in method_names]
+    seen: set[tuple[str, str, int]] = set()
+    for r in kept:
+        if (r.task, r.method, r.seed) in seen:
+            raise UserError(f"{r.task}/{r.method}/seed{r.seed} is in more than one directory; "
+                            "keep it to one with --tasks / --methods")
+        seen.add((r.task, r.method, r.seed))
+    if not kept:
+        raise UserError(f"{', '.join(map(str, roots))}: no finished runs yet; run "
+                        "`bcgail run` first")
+    missing = [k for k in missing
+               if k.rsplit("/", 2)[0] in task_names and k.rsplit("/", 2)[1] in method_names]
+    _share_anchors(kept)
+    return (metas, kept, missing, [t for t in task_names if any(r.task == t for r in kept)],
+            [m for m in method_names if any(r.method == m for r in kept)])
 
 
 def smooth(curve: np.ndarray, window: int, counts: np.ndarray | None = None) -> np.ndarray:
@@ -233,15 +281,23 @@ def paper_section(results: list[RunResult], tasks: list[str], methods: list[str]
     return lines
 
 
-def write_report(root: Path, out: Path | None = None, window: int = 5) -> Path:
-    """Write ``report.md`` and the curve figures for the suite in ``root``."""
-    out = root if out is None else out
+def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: int = 5,
+                 tasks: Sequence[str] | None = None, methods: Sequence[str] | None = None
+                 ) -> Path:
+    """Write ``report.md`` and the curve figures for the suite(s) in ``roots``.
+
+    Several directories are pooled (e.g. an ablation beside the baselines of another
+    suite); ``tasks`` and ``methods`` keep only those, in that order.
+    """
+    roots = [roots] if isinstance(roots, Path) else list(roots)
+    metas, results, missing, tasks, methods = collect_results(roots, tasks, methods)
+    out = roots[0] if out is None else out
     out.mkdir(parents=True, exist_ok=True)
-    meta, results, missing = load_results(root)
-    tasks = list(dict.fromkeys(r.task for r in results))
-    methods = list(dict.fromkeys(r.method for r in results))
-    lines = [f"# {meta['name']}", "", meta.get("description", ""), "",
-             f"{len(results)} finished runs"
+    lines = [f"# {' + '.join(m['name'] for m in metas)}", ""]
+    for meta, root in zip(metas, roots):
+        lines.append(f"- {root}: {meta.get('description', '')}" if len(roots) > 1
+                     else meta.get("description", ""))
+    lines += ["", f"{len(results)} finished runs"
              + (f"; {len(missing)} not finished: {', '.join(missing[:6])}"
                 + (", ..." if len(missing) > 6 else "") if missing else ""),
              "", "## Final return (mean +- std over the pooled evaluation episodes)", ""]

@@ -1,12 +1,16 @@
-"""Pieces of `bcgail report`: the comparison with the paper's Table 1."""
+"""Pieces of `bcgail report`: the comparison with the paper's Table 1, pooling suites."""
 
 from __future__ import annotations
+
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from bcgail.errors import UserError
 from bcgail.paper import paper_normalised
-from bcgail.report import RunResult, paper_section
+from bcgail.report import RunResult, collect_results, paper_section
 
 
 def test_paper_scores_use_the_papers_own_anchors() -> None:
@@ -30,3 +34,74 @@ def test_paper_section_sets_our_scores_beside_theirs() -> None:
     cartpole = [RunResult("CartPole-v1", "gail", 0, [1.0], 2.0, 0.0, np.array([1]),
                           np.array([1.0]), 1)]
     assert paper_section(cartpole, ["CartPole-v1"], ["gail"]) == []
+
+
+def _suite_dir(root: Path, name: str, runs: dict[str, float | None]) -> Path:
+    """A suite directory as `bcgail run` leaves it: finished runs (a return) or not (None)."""
+    (root / ".suite").mkdir(parents=True)
+    (root / ".suite" / "suite.json").write_text(json.dumps(
+        {"name": name, "description": f"{name} runs", "runs": list(runs)}))
+    for key, ret in runs.items():
+        run = root / key
+        run.mkdir(parents=True)
+        if ret is None:
+            continue
+        (run / "final.json").write_text(json.dumps(
+            {"returns": [ret, ret + 2.0], "expert_return": 100.0, "random_return": 0.0}))
+        (run / "config.json").write_text(json.dumps({"steps": 4}))
+        (run / "metrics.csv").write_text(
+            "iteration,env_steps,episode_return,episodes\n"
+            f"0,2,{ret / 2},3\n1,4,{ret},3\n")
+    return root
+
+
+def test_reports_pool_directories_and_keep_the_named_tasks_and_methods(tmp_path: Path) -> None:
+    ablation = _suite_dir(tmp_path / "abl", "abl", {
+        "Hopper-v5/frozen/seed0": 40.0, "Hopper-v5/frozen/seed1": 60.0,
+        "Hopper-v5/frozen/seed2": None})
+    baselines = _suite_dir(tmp_path / "lite", "lite", {
+        "Hopper-v5/bc/seed0": 20.0, "Hopper-v5/gail/seed0": 10.0,
+        "Ant-v5/bc/seed0": 5.0, "Ant-v5/gail/seed1": None})
+    metas, results, missing, tasks, methods = collect_results(
+        [ablation, baselines], ["Hopper-v5"], ["gail", "frozen", "bc"])
+    assert [m["name"] for m in metas] == ["abl", "lite"]
+    assert tasks == ["Hopper-v5"] and methods == ["gail", "frozen", "bc"]
+    assert sorted((r.method, r.seed) for r in results) == [
+        ("bc", 0), ("frozen", 0), ("frozen", 1), ("gail", 0)]
+    assert missing == ["Hopper-v5/frozen/seed2"]  # Ant's unfinished run is not ours
+    frozen = sorted((r for r in results if r.method == "frozen"), key=lambda r: r.seed)
+    assert [float(r.normalise(np.mean(r.returns))) for r in frozen] == [0.41, 0.61]
+
+
+def test_report_filters_refuse_unknown_names_and_double_runs(tmp_path: Path) -> None:
+    one = _suite_dir(tmp_path / "one", "one", {"Hopper-v5/bc/seed0": 20.0})
+    two = _suite_dir(tmp_path / "two", "two", {"Hopper-v5/bc/seed0": 30.0,
+                                                "Hopper-v5/gail/seed0": 30.0})
+    with pytest.raises(UserError, match="no runs of method sail; the directories have: bc"):
+        collect_results([one], methods=["bc", "sail"])
+    with pytest.raises(UserError, match="no runs of task Ant-v5"):
+        collect_results([one], tasks=["Ant-v5"])
+    with pytest.raises(UserError, match="Hopper-v5/bc/seed0 is in more than one directory"):
+        collect_results([one, two])
+    # Keeping the method only one directory has makes the pair reportable.
+    results = collect_results([one, two], methods=["gail"])[1]
+    assert [(r.method, r.returns) for r in results] == [("gail", [30.0, 32.0])]
+
+
+def test_report_command_pools_two_suites(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                         ) -> None:
+    from bcgail.cli import main
+
+    abl = _suite_dir(tmp_path / "abl", "abl", {"Hopper-v5/frozen/seed0": 40.0})
+    lite = _suite_dir(tmp_path / "lite", "lite", {"Hopper-v5/bc/seed0": 20.0,
+                                                  "Ant-v5/bc/seed0": 5.0})
+    out = tmp_path / "report"
+    assert main(["report", str(abl), str(lite), "--methods", "sail", "--out", str(out)]) == 2
+    assert capsys.readouterr().err.startswith("error: no runs of method sail")
+    assert not out.exists()  # refused before anything is written
+    assert main(["report", str(abl), str(lite), "--tasks", "Hopper-v5", "--out", str(out)]) == 0
+    report = (out / "report.md").read_text()
+    assert report.startswith("# abl + lite")
+    assert "| frozen | 41.0 +- 1.0 (1) |" in report and "| bc | 21.0 +- 1.0 (1) |" in report
+    assert "Ant-v5" not in report
+    assert (out / "curves-Hopper-v5.png").is_file()
