@@ -47,6 +47,11 @@ class RunResult:
     budget: int
     episodes: np.ndarray | None = None  # episodes that ended in each iteration
 
+    @property
+    def trains_in_env(self) -> bool:
+        """Whether the run has a training curve (BC is fitted offline and has none)."""
+        return bool(len(self.steps) and self.steps.max() > 0)
+
     def normalise(self, x: np.ndarray | float) -> np.ndarray | float:
         """Expert-normalised value(s); NaN without anchors."""
         if self.expert is None or self.random is None or self.expert == self.random:
@@ -128,8 +133,11 @@ def collect_results(roots: Sequence[Path], tasks: Sequence[str] | None = None,
         metas.append(meta)
         pooled += results
         missing += unfinished
-    task_names = _pick(tasks, list(dict.fromkeys(r.task for r in pooled)), "task")
-    method_names = _pick(methods, list(dict.fromkeys(r.method for r in pooled)), "method")
+    # Names come from unfinished runs too, so that a filter may name a task not yet run.
+    keys = [(r.task, r.method) for r in pooled] + [tuple(k.rsplit("/", 2)[:2])
+                                                   for k in missing]
+    task_names = _pick(tasks, list(dict.fromkeys(k[0] for k in keys)), "task")
+    method_names = _pick(methods, list(dict.fromkeys(k[1] for k in keys)), "method")
     kept = [r for r in pooled if r.task in task_names and r.method in method_names]
     seen: set[tuple[str, str, int]] = set()
     for r in kept:
@@ -180,9 +188,11 @@ def first_reach(r: RunResult, window: int) -> int | None:
 
 def area_under_curve(r: RunResult, window: int) -> float:
     """Mean of the smoothed normalised training curve over the run's env steps."""
+    if not r.trains_in_env:
+        return math.nan
     norm = np.nan_to_num(r.normalise(smooth(r.curve, window, r.episodes)), nan=0.0)
     if len(norm) < 2:
-        return float(norm.mean()) if len(norm) else math.nan
+        return float(norm.mean())
     return float(np.trapezoid(norm, r.steps) / (r.steps[-1] - r.steps[0]))
 
 
@@ -354,13 +364,14 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
               f"{window} iterations (from the {window}th iteration on). Steps to first reach "
               f"{TARGET:.0%} of the expert's normalised score: median over the seeds that "
               "reached it, and how many did; AUC: the mean normalised training score over "
-              "the run.", ""]
+              "the run; n/a for a method that takes no environment steps (bc).", ""]
     lines.append("| method | " + " | ".join(f"{t} steps | {t} AUC" for t in tasks) + " |")
     lines.append("|---|" + "---|---|" * len(tasks))
     for method in methods:
         cells = []
         for task in tasks:
-            runs = [r for r in results if r.task == task and r.method == method]
+            runs = [r for r in results if r.task == task and r.method == method
+                    and r.trains_in_env]
             if not runs:
                 cells += ["n/a", "n/a"]
                 continue

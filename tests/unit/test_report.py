@@ -10,7 +10,8 @@ import pytest
 
 from bcgail.errors import UserError
 from bcgail.paper import paper_normalised
-from bcgail.report import RunResult, collect_results, paper_section
+from bcgail.report import (RunResult, area_under_curve, collect_results, first_reach,
+                           paper_section)
 
 
 def test_paper_scores_use_the_papers_own_anchors() -> None:
@@ -105,3 +106,14 @@ def test_report_command_pools_two_suites(tmp_path: Path, capsys: pytest.CaptureF
     assert "| frozen | 41.0 +- 1.0 (1) |" in report and "| bc | 21.0 +- 1.0 (1) |" in report
     assert "Ant-v5" not in report
     assert (out / "curves-Hopper-v5.png").is_file()
+
+
+def test_unfinished_tasks_are_listed_and_offline_bc_has_no_curve(tmp_path: Path) -> None:
+    lite = _suite_dir(tmp_path / "lite", "lite", {"Hopper-v5/bc/seed0": 20.0,
+                                                  "Walker2d-v5/bc/seed0": None})
+    (lite / "Hopper-v5/bc/seed0/metrics.csv").write_text(  # BC: epochs, no env steps
+        "iteration,env_steps,episode_return,episodes\n0,0,,\n1,0,,\n")
+    _, results, missing, tasks, _ = collect_results([lite])
+    assert missing == ["Walker2d-v5/bc/seed0"] and tasks == ["Hopper-v5"]
+    assert not results[0].trains_in_env
+    assert np.isnan(area_under_curve(results[0], 5)) and first_reach(results[0], 5) is None
