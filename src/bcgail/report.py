@@ -222,7 +222,8 @@ def _digits(values: list[float]) -> int:
 
 def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], out: Path,
                 window: int) -> list[Path]:
-    """One PNG per task: mean training return over seeds with a min-max band."""
+    """One PNG per task: mean training return over seeds with a min-max band; a method
+    that takes no env steps (bc) is a level line at its final evaluation return."""
     try:
         import matplotlib
 
@@ -238,6 +239,14 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
             runs = [r for r in results if r.task == task and r.method == method]
             if not runs:
                 continue
+            anchors = anchors or (runs[0].expert, runs[0].random)
+            if not any(r.trains_in_env for r in runs):
+                # Fitted offline (bc): its final evaluation, as a level to compare with.
+                ax.axhline(float(np.mean([x for r in runs for x in r.returns])),
+                           color=f"C{methods.index(method) % 10}", linestyle="-.",
+                           linewidth=1.2, label=f"{method} (offline; final evaluation, "
+                                                f"{len(runs)} seeds)")
+                continue
             n = min(len(r.steps) for r in runs)
             curves = np.stack([smooth(r.curve, window, r.episodes)[:n] for r in runs])
             steps = runs[0].steps[:n]
@@ -246,9 +255,9 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
                 warnings.simplefilter("ignore", RuntimeWarning)
                 mean = np.nanmean(curves, axis=0)
                 low, high = np.nanmin(curves, axis=0), np.nanmax(curves, axis=0)
-            line, = ax.plot(steps, mean, label=f"{method} ({len(runs)} seeds)")
+            line, = ax.plot(steps, mean, color=f"C{methods.index(method) % 10}",
+                            label=f"{method} ({len(runs)} seeds)")
             ax.fill_between(steps, low, high, color=line.get_color(), alpha=0.15, linewidth=0)
-            anchors = anchors or (runs[0].expert, runs[0].random)
         if anchors and anchors[0] is not None:
             ax.axhline(anchors[0], color="k", linestyle="--", linewidth=1, label="expert")
             ax.axhline(anchors[1], color="grey", linestyle=":", linewidth=1, label="random")

@@ -96,6 +96,8 @@ def test_report_command_pools_two_suites(tmp_path: Path, capsys: pytest.CaptureF
     abl = _suite_dir(tmp_path / "abl", "abl", {"Hopper-v5/frozen/seed0": 40.0})
     lite = _suite_dir(tmp_path / "lite", "lite", {"Hopper-v5/bc/seed0": 20.0,
                                                   "Ant-v5/bc/seed0": 5.0})
+    (lite / "Hopper-v5/bc/seed0/metrics.csv").write_text(  # offline BC: a level line
+        "iteration,env_steps,episode_return,episodes\n0,0,,\n")
     out = tmp_path / "report"
     assert main(["report", str(abl), str(lite), "--methods", "sail", "--out", str(out)]) == 2
     assert capsys.readouterr().err.startswith("error: no runs of method sail")
