@@ -134,8 +134,8 @@ def collect_results(roots: Sequence[Path], tasks: Sequence[str] | None = None,
         pooled += results
         missing += unfinished
     # Names come from unfinished runs too, so that a filter may name a task not yet run.
-    keys = [(r.task, r.method) for r in pooled] + [tuple(k.rsplit("/", 2)[:2])
-                                                   for k in missing]
+    unfinished_keys = {k: tuple(k.rsplit("/", 2)[:2]) for k in missing}
+    keys = [(r.task, r.method) for r in pooled] + list(unfinished_keys.values())
     task_names = _pick(tasks, list(dict.fromkeys(k[0] for k in keys)), "task")
     method_names = _pick(methods, list(dict.fromkeys(k[1] for k in keys)), "method")
     kept = [r for r in pooled if r.task in task_names and r.method in method_names]
@@ -148,8 +148,8 @@ def collect_results(roots: Sequence[Path], tasks: Sequence[str] | None = None,
     if not kept:
         raise UserError(f"{', '.join(map(str, roots))}: no finished runs yet; run "
                         "`bcgail run` first")
-    missing = [k for k in missing
-               if k.rsplit("/", 2)[0] in task_names and k.rsplit("/", 2)[1] in method_names]
+    missing = [k for k, (t, m) in unfinished_keys.items()
+               if t in task_names and m in method_names]
     _share_anchors(kept)
     return (metas, kept, missing, [t for t in task_names if any(r.task == t for r in kept)],
             [m for m in method_names if any(r.method == m for r in kept)])
@@ -196,16 +196,25 @@ def area_under_curve(r: RunResult, window: int) -> float:
     return float(np.trapezoid(norm, r.steps) / (r.steps[-1] - r.steps[0]))
 
 
-def iqm_intervals(scores: dict[str, np.ndarray], reps: int = 2000
+def iqm_intervals(scores: dict[str, np.ndarray], reps: int = 2000, seed: int = 0
                   ) -> dict[str, tuple[float, float, float]]:
-    """rliable's IQM and 95 % stratified-bootstrap CI per method (``(runs, tasks)`` arrays)."""
+    """rliable's IQM and 95 % stratified-bootstrap CI per method (``(runs, tasks)`` arrays).
+
+    The bootstrap is seeded, so that rerunning a report's command gives the same file."""
     try:
         from rliable import library as rly
         from rliable import metrics
     except ImportError:
         raise UserError("reports need rliable: pip install 'bcgail[report]'") from None
-    point, interval = rly.get_interval_estimates(
-        scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=reps)
+    # rliable 1.2 draws its resamples from NumPy's global generator (its random_state
+    # argument does not reach them), so seed that one here and put it back afterwards.
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        point, interval = rly.get_interval_estimates(
+            scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=reps)
+    finally:
+        np.random.set_state(saved)
     return {m: (float(point[m][0]), float(interval[m][0][0]), float(interval[m][1][0]))
             for m in scores}
 
@@ -240,10 +249,11 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
             if not runs:
                 continue
             anchors = anchors or (runs[0].expert, runs[0].random)
+            color = f"C{methods.index(method) % 10}"  # a method's colour in every figure
             if not any(r.trains_in_env for r in runs):
                 # Fitted offline (bc): its final evaluation, as a level to compare with.
                 ax.axhline(float(np.mean([x for r in runs for x in r.returns])),
-                           color=f"C{methods.index(method) % 10}", linestyle="-.",
+                           color=color, linestyle="-.",
                            linewidth=1.2, label=f"{method} (offline; final evaluation, "
                                                 f"{len(runs)} seeds)")
                 continue
@@ -255,9 +265,8 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
                 warnings.simplefilter("ignore", RuntimeWarning)
                 mean = np.nanmean(curves, axis=0)
                 low, high = np.nanmin(curves, axis=0), np.nanmax(curves, axis=0)
-            line, = ax.plot(steps, mean, color=f"C{methods.index(method) % 10}",
-                            label=f"{method} ({len(runs)} seeds)")
-            ax.fill_between(steps, low, high, color=line.get_color(), alpha=0.15, linewidth=0)
+            ax.plot(steps, mean, color=color, label=f"{method} ({len(runs)} seeds)")
+            ax.fill_between(steps, low, high, color=color, alpha=0.15, linewidth=0)
         if anchors and anchors[0] is not None:
             ax.axhline(anchors[0], color="k", linestyle="--", linewidth=1, label="expert")
             ax.axhline(anchors[1], color="grey", linestyle=":", linewidth=1, label="random")

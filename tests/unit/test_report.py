@@ -119,3 +119,14 @@ def test_unfinished_tasks_are_listed_and_offline_bc_has_no_curve(tmp_path: Path)
     assert missing == ["Walker2d-v5/bc/seed0"] and tasks == ["Hopper-v5"]
     assert not results[0].trains_in_env
     assert np.isnan(area_under_curve(results[0], 5)) and first_reach(results[0], 5) is None
+
+
+def test_iqm_intervals_are_reproducible() -> None:
+    from bcgail.report import iqm_intervals
+
+    scores = {"a": np.random.default_rng(0).random((3, 5)), "b": np.full((3, 5), 0.5)}
+    first, again = iqm_intervals(scores, reps=200), iqm_intervals(scores, reps=200)
+    assert first == again
+    assert first["b"] == (0.5, 0.5, 0.5)
+    low, high = first["a"][1], first["a"][2]
+    assert low < first["a"][0] < high
