@@ -2,10 +2,15 @@
 expert's speed, and end-to-end training steps/s of the grid's methods.
 
     python benchmarks/keydoor.py [--size 12] [--steps 200000] [--train-steps 131072]
+                                 [--methods reinforce,gail,bc-gail,bc-gail/hsp]
 
 Env-only rates use random actions; "gym.make" is the registered single env through
 gymnasium's wrappers, "batched N" is :class:`KeyDoorVectorEnv` with N envs in one NumPy
-step (auto-reset included). Training runs use the grid's defaults.
+step (auto-reset included). Training runs use the grid's defaults; ``METHOD/hsp`` runs
+the method under the reference learner preset (``preset="hsp"``: one update per 8,192
+steps). Each training run is printed beside the env-only rate of the same number of
+batched envs, measured just before it (the machine's load changes over a run, so the
+ratio is the number to compare between machines).
 """
 
 from __future__ import annotations
@@ -76,7 +81,21 @@ def training_rate(algo: str, size: int, steps: int, **overrides: object) -> dict
     steady = rows[len(rows) // 2:]
     per_iter = {k: float(np.median([r[k] for r in steady]))
                 for k in ("time_collect", "time_reward", "time_update")}
-    return {"steps_per_s": rows[-1]["env_steps"] / rows[-1]["wall_time"], **per_iter}
+    return {"steps_per_s": rows[-1]["env_steps"] / rows[-1]["wall_time"],
+            "n_envs": config.n_envs, "batch": config.batch_size, **per_iter}
+
+
+def _setting(part: str) -> tuple[str, object]:
+    """``hsp`` -> ("preset", "hsp"); ``key=value`` -> (key, value as int, float or str)."""
+    if "=" not in part:
+        return "preset", part
+    key, value = part.split("=", 1)
+    for kind in (int, float):
+        try:
+            return key, kind(value)
+        except ValueError:
+            pass
+    return key, value
 
 
 def main() -> None:
@@ -84,23 +103,41 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=12)
     parser.add_argument("--steps", type=int, default=200_000)
     parser.add_argument("--train-steps", type=int, default=131_072)
+    parser.add_argument("--methods", default="reinforce,gail,bc-gail,bc-gail/hsp",
+                        help="comma-separated algos, each optionally followed by "
+                        "/PRESET and /KEY=VALUE config settings (bc-gail/hsp/disc_epochs=5)")
+    parser.add_argument("--training-only", action="store_true",
+                        help="skip the env-only table and the expert")
     args = parser.parse_args()
     torch.set_num_threads(1)
     import bcgail.envs  # noqa: F401 - registers the ids
 
-    print(f"Key-Door {args.size}x{args.size}, env only, random actions")
-    print(f"  gym.make, 1 env : {single_env_rate(args.size, args.steps // 10):>10,.0f} steps/s")
-    for n in (1, 64, 256, 1024):
-        print(f"  batched {n:>4} envs: {batched_rate(args.size, n, args.steps):>10,.0f} steps/s")
-    eps, sps = expert_rate(args.size, 200)
-    print(f"A* expert: {eps:,.0f} episodes/s ({sps:,.0f} steps/s, planning included)")
-    print(f"Training, {args.train_steps:,} steps each, the grid's defaults "
-          "(seconds per 2,048-step iteration: collect / reward / update)")
-    for name, algo, extra in (("reinforce", "reinforce", {}), ("gail", "gail", {}),
-                              ("bc-gail", "bc-gail", {})):
+    if not args.training_only:
+        print(f"Key-Door {args.size}x{args.size}, env only, random actions")
+        print(f"  gym.make, 1 env : {single_env_rate(args.size, args.steps // 10):>10,.0f} "
+              "steps/s")
+        for n in (1, 64, 256, 1024):
+            print(f"  batched {n:>4} envs: {batched_rate(args.size, n, args.steps):>10,.0f} "
+                  "steps/s")
+        eps, sps = expert_rate(args.size, 200)
+        print(f"A* expert: {eps:,.0f} episodes/s ({sps:,.0f} steps/s, planning included)")
+    print(f"Training, {args.train_steps:,} steps each (env only: the same number of batched "
+          "envs, random actions; seconds per iteration: collect / reward / update)")
+    print(f"  {'method':<14}{'envs':>5}{'env only':>11}{'training':>10}{'ratio':>7}"
+          "   per iteration")
+    for name in args.methods.split(","):
+        algo, *parts = name.split("/")
+        extra = dict(_setting(p) for p in parts)
+        from bcgail.config import TrainConfig
+
+        n_envs = TrainConfig.for_env(f"KeyDoor-{args.size}x{args.size}-v0", algo=algo,
+                                     **extra).n_envs
+        env_only = batched_rate(args.size, n_envs, args.steps)
         r = training_rate(algo, args.size, args.train_steps, **extra)
-        print(f"  {name:<10}{r['steps_per_s']:>8,.0f} steps/s   {r['time_collect']:.3f} / "
-              f"{r['time_reward']:.3f} / {r['time_update']:.3f}")
+        print(f"  {name:<14}{n_envs:>5}{env_only:>11,.0f}{r['steps_per_s']:>10,.0f}"
+              f"{r['steps_per_s'] / env_only:>7.3f}   {r['time_collect']:.3f} / "
+              f"{r['time_reward']:.3f} / {r['time_update']:.3f} s per {r['batch']:,} steps",
+              flush=True)
 
 
 if __name__ == "__main__":

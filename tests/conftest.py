@@ -1,14 +1,20 @@
-"""Shared fixtures: small demonstrations files built from real environments."""
+"""Shared fixtures and helpers: small demonstrations files built from real environments,
+the command line in a subprocess, the rollout snapshot checked against the torch policy."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from bcgail.data.demonstrations import Demonstrations, save_demos
 from bcgail.experts.collect import record_demos
+from bcgail.nets.agent import Agent
 
 
 def cartpole_controller(obs: np.ndarray) -> int:
@@ -48,3 +54,44 @@ def pendulum_demos_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("demos") / "pendulum.npz"
     save_demos(rollout_demos("Pendulum-v1", pendulum_controller, 4), path)
     return path
+
+
+def bcgail(*args: str, cwd: Path | None = None, env: dict[str, str] | None = None
+           ) -> subprocess.CompletedProcess:
+    """Run the command line in a subprocess (``env``: variables added to this one's)."""
+    return subprocess.run([sys.executable, "-m", "bcgail", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=300,
+                          env={**os.environ, **env} if env else None)
+
+
+def assert_clean_error(proc: subprocess.CompletedProcess, fragment: str) -> None:
+    """The command failed the way bad input must: exit 2, one ``error:`` line naming it."""
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("error: ") and fragment in lines[0], lines[0]
+    assert "Traceback" not in proc.stderr
+
+
+def assert_snapshot_matches(agent: Agent, obs: np.ndarray) -> tuple:
+    """The rollout snapshot computes what the torch policy does on ``obs``: the same
+    action means (Box), the same log-probabilities of sampled actions and the same
+    greedy actions (Discrete: together, the logits up to a constant), the same values.
+
+    Returns the snapshot, its sampled actions and their log-probabilities.
+    """
+    snap = agent.policy.snapshot()
+    actions, logp = snap.act(obs, np.random.default_rng(1))
+    greedy, _ = snap.act(obs, np.random.default_rng(1), deterministic=True)
+    x = torch.from_numpy(obs)
+    with torch.no_grad():
+        lp, _ = agent.policy.log_prob_entropy(x, torch.from_numpy(actions))
+        dist = agent.policy.distribution(x)
+        values = agent.policy.value(x).numpy()
+    if agent.policy.discrete:
+        np.testing.assert_array_equal(greedy, dist.logits.argmax(-1).numpy())
+    else:
+        np.testing.assert_allclose(greedy, dist.mean.numpy(), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(logp, lp.numpy(), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(snap.value(obs), values, rtol=1e-5, atol=1e-5)
+    return snap, actions, logp

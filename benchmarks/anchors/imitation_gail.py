@@ -24,7 +24,9 @@ from imitation.util.networks import RunningNorm
 from imitation.util.util import make_vec_env
 from stable_baselines3 import PPO
 
-DEMOS = Path(__file__).resolve().parents[2] / "data" / "Hopper-v5" / "demos.npz"
+# Read by path: this script runs in a virtual environment of its own, without bcgail.
+DEMOS = (Path(__file__).resolve().parents[2] / "src" / "bcgail" / "assets" / "Hopper-v5"
+         / "demos.npz")
 
 
 def trajectories(n: int) -> list[Trajectory]:

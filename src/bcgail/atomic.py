@@ -5,6 +5,7 @@ A killed process therefore never leaves a half-written checkpoint, demos file or
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import tempfile
@@ -12,12 +13,34 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from bcgail.errors import UserError
+
+# What a write returns when the disk (or the user's quota) is full.
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT)
+
+
+class DiskFullError(UserError):
+    """A write ran out of space; the file it was replacing, if any, is left unchanged."""
+
+    def __init__(self, path: Path, message: str | None = None) -> None:
+        super().__init__(message or f"no space left on device writing {path} (the file there, "
+                         "if any, is unchanged); free some space and rerun the command")
+        self.path = path
+
 
 def write_atomic(path: str | Path, write: Callable[[Path], None]) -> None:
-    """Call ``write(tmp_path)`` and rename the result onto ``path``."""
+    """Call ``write(tmp_path)`` and rename the result onto ``path``.
+
+    A full disk raises :class:`DiskFullError` and leaves ``path`` as it was.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        if exc.errno in DISK_FULL:
+            raise DiskFullError(path) from None
+        raise
     os.close(fd)
     try:
         write(Path(tmp))
@@ -26,8 +49,11 @@ def write_atomic(path: str | Path, write: Callable[[Path], None]) -> None:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.errno in DISK_FULL:
+            # One `error:` line instead of a traceback; the old file was never touched.
+            raise DiskFullError(path) from None
         raise
 
 

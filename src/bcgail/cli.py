@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 from collections.abc import Sequence
 from dataclasses import fields
@@ -13,8 +14,32 @@ from typing import Any, NoReturn
 
 from bcgail.algos.registry import METHODS
 from bcgail.atomic import can_create
-from bcgail.config import CRITICS, ENCODERS, LEARNERS, TrainConfig
+from bcgail.config import CNNS, CRITICS, ENCODERS, LEARNERS, TrainConfig
 from bcgail.errors import NumericalError, UserError
+
+
+# A help text's "{grid:FIELD}" becomes "; Key-Door: VALUE" where the grid world's default
+# differs from the MuJoCo one, so that --help shows what will run on either.
+_GRID_MARK = re.compile(r"\{grid:(\w+)\}")
+
+
+def _grid_note(match: re.Match[str]) -> str:
+    from bcgail.config import env_defaults  # imports the envs: only when help is shown
+
+    name = match.group(1)
+    grid = env_defaults("KeyDoor-8x8-v0")
+    if name not in grid or grid[name] == getattr(TrainConfig(), name):
+        return ""
+    value = "none" if grid[name] is None else grid[name]
+    return f"; Key-Door: {value:,}" if isinstance(value, int) and value >= 10_000 \
+        else f"; Key-Door: {value}"
+
+
+def _shown(name: str) -> str:
+    """``(DEFAULT{grid:name})`` for a help text: the MuJoCo default and, filled in when
+    help is printed, the Key-Door grid's own."""
+    value = getattr(TrainConfig(), name)
+    return f"({'none' if value is None else value}{{grid:{name}}})"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -23,6 +48,13 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         sys.stderr.write(f"error: {message}; see `{self.prog} --help`\n")
         raise SystemExit(2)
+
+    def format_help(self) -> str:
+        """The help, with each "{grid:FIELD}" mark filled in (see :func:`_grid_note`)."""
+        for action in self._actions:
+            if action.help and "{grid:" in action.help:
+                action.help = _GRID_MARK.sub(_grid_note, action.help)
+        return super().format_help()
 
 
 def _int(text: str) -> int:
@@ -52,28 +84,37 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
         "learner (defaults: the paper's PPO settings for MuJoCo; the Key-Door grid world "
         "has its own, listed in the README)")
     g.add_argument("--learner", default=None, choices=LEARNERS,
-                   help=f"policy-gradient learner; a2c and reinforce take one pass per rollout "
-                        f"and reinforce uses Monte-Carlo returns ({d.learner})")
-    g.add_argument("--n-envs", type=_int, default=None, help=f"parallel envs ({d.n_envs})")
+                   help="policy-gradient learner; a2c and reinforce take one pass per rollout "
+                        "and reinforce uses Monte-Carlo returns (ppo{grid:learner})")
+    g.add_argument("--n-envs", type=_int, default=None, help=f"parallel envs {_shown('n_envs')}")
     g.add_argument("--env-workers", type=_int, default=d.env_workers,
                    help="worker processes that step blocks of envs while this process "
                         "steps one too (0: none; 1 suits two cores); a pure speed setting, "
                         "results are identical (%(default)s)")
     g.add_argument("--n-steps", type=_int, default=None,
-                   help=f"steps per env per iteration ({d.n_steps})")
-    g.add_argument("--epochs", type=_int, default=None, help=f"PPO epochs ({d.epochs})")
+                   help=f"steps per env per iteration {_shown('n_steps')}")
+    g.add_argument("--epochs", type=_int, default=None, help=f"PPO epochs {_shown('epochs')}")
     g.add_argument("--minibatches", type=_int, default=None,
-                   help=f"minibatches per epoch ({d.minibatches})")
+                   help=f"minibatches per epoch {_shown('minibatches')}")
     g.add_argument("--lr", type=_float, default=None,
-                   help=f"Adam learning rate, decayed linearly to 0 ({d.lr})")
+                   help=f"Adam learning rate, decayed linearly to 0 {_shown('lr')}")
+    g.add_argument("--lr-horizon", type=_int, default=None,
+                   help="env steps over which the learning rate decays to 0, at least "
+                        "--steps (default: --steps); a run with --steps S --lr-horizon H is "
+                        "the first S steps of the run with --steps H")
     g.add_argument("--entropy-coef", type=_float, default=None,
-                   help=f"entropy bonus ({d.entropy_coef})")
+                   help=f"entropy bonus {_shown('entropy_coef')}")
     g.add_argument("--shared-trunk", action="store_true",
                    help="one trunk for actor and critic instead of two separate nets")
     g.add_argument("--encoder", default=None, choices=ENCODERS,
                    help="mlp: MLPs on the (one-hot) observation; conv: an 8-channel, "
                         "2-layer 3x3 convolution over a grid of object ids before the "
                         "policy, value and critic (mlp; Key-Door: conv)")
+    g.add_argument("--cnn", default=None, choices=CNNS,
+                   help="CNN size for image observations (CarRacingFast-v0 only): small "
+                        "(the default there, trains on 2 CPU cores) or authors (their "
+                        "Nature-style policy CNN and 4-conv discriminator, several times "
+                        "slower)")
     g.add_argument("--eval-episodes", type=_int, default=d.eval_episodes,
                    help="episodes of the final evaluation (%(default)s)")
     g.add_argument("--eval-deterministic", action="store_true",
@@ -82,11 +123,62 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: computed only when asked (it may run git)."""
+
+    def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS,
+                 default: str = argparse.SUPPRESS, help: str | None = None) -> None:
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        from bcgail.overrides import version_line
+
+        print(version_line())
+        parser.exit()
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    """--set, --config and --log-every, shared by ``train`` and ``expert train``."""
+    g = p.add_argument_group("any setting, and reruns")
+    g.add_argument("--set", action="append", default=None, metavar="KEY=VALUE",
+                   help="set any field of config.json, e.g. --set gamma=0.98 --set "
+                        "disc_lr=1e-4 (repeatable; none for an optional one; wins over the "
+                        "flags); the fields: see `bcgail train --help-settings`")
+    g.add_argument("--help-settings", action=_SettingsHelpAction,
+                   help="list every KEY that --set takes, with its type, and exit")
+    g.add_argument("--config", default=None, metavar="FILE",
+                   help="rerun a saved config.json (or a run directory's): its settings, "
+                        "then any flags and --set given here")
+    g.add_argument("--log-every", type=_int, default=1, metavar="N",
+                   help="when stderr is not a terminal (nohup, Slurm, a pipe): one plain "
+                        "line every N iterations or BC epochs instead of a bar (%(default)s)")
+
+
+class _SettingsHelpAction(argparse.Action):
+    """``--help-settings``: every TrainConfig field, with its type and default."""
+
+    def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS,
+                 default: str = argparse.SUPPRESS, help: str | None = None) -> None:
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        from bcgail.overrides import settable_fields
+
+        print("--set KEY=VALUE takes these keys (type; MuJoCo default):")
+        for line in settable_fields():
+            print(f"  {line}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``bcgail`` argument parser."""
     parser = _Parser(prog="bcgail", description=(
         "Sample-efficient imitation learning: GAIL augmented with an annealed BC term "
         "(Jena, Liu, Sycara, CoRL 2020), its baselines, experts and demonstrations."))
+    parser.add_argument("--version", action=_VersionAction,
+                        help="print the version (and git commit of a checkout) and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     expert = sub.add_parser("expert", help="train experts").add_subparsers(
@@ -97,6 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     et.add_argument("--seed", type=_int, default=0, help="random seed (%(default)s)")
     et.add_argument("--out", required=True, help="new directory for the expert")
     _add_learner_options(et)
+    _add_run_options(et)
 
     demos = sub.add_parser("demos", help="make and inspect demonstrations").add_subparsers(
         dest="action", required=True, parser_class=_Parser)
@@ -105,8 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--expert", help="directory of `bcgail expert train`")
     src.add_argument("--sb3", help="a Stable-Baselines3 model .zip (needs the sb3 extra; "
                                    "SB3 zips hold pickles: use only files you trust)")
-    src.add_argument("--planner", choices=["astar"],
-                     help="a built-in planner: astar, the optimal Key-Door expert")
+    src.add_argument("--planner", choices=["astar", "pursuit"],
+                     help="a built-in planner: astar, the optimal Key-Door expert; pursuit, "
+                          "the CarRacingFast-v0 driver")
     dc.add_argument("--algo", default=None,
                     help="the SB3 class of --sb3: PPO, SAC, A2C, TD3, DDPG or DQN")
     dc.add_argument("--env", required=True, help="gymnasium id the expert acts in")
@@ -134,8 +228,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser("train", help="train a policy from demonstrations", description=(
         "Methods: " + "; ".join(f"{m.name}: {m.summary}" for m in METHODS.values())))
     d = TrainConfig()
-    tr.add_argument("--algo", default=d.algo, help=f"one of {', '.join(METHODS)} (%(default)s)")
-    tr.add_argument("--env", default=d.env, help="gymnasium id (%(default)s)")
+    # No defaults here (None): the line that starts a run says when one was taken, and
+    # --config can tell a flag given from a flag left out.
+    tr.add_argument("--algo", default=None, help=f"one of {', '.join(METHODS)} ({d.algo})")
+    tr.add_argument("--env", default=None, help=f"gymnasium id ({d.env})")
     tr.add_argument("--demos", default=None,
                     help="demonstrations .npz (default: the file shipped for --env)")
     tr.add_argument("--n-demos", type=_int, default=None,
@@ -148,37 +244,48 @@ def build_parser() -> argparse.ArgumentParser:
                     help="new directory for the run (default runs/ALGO-ENV-seedS)")
     g = tr.add_argument_group("BC term (bc-gail)")
     g.add_argument("--half-life", type=_float, default=None,
-                   help="iterations for alpha to halve (10)")
+                   help=f"iterations for alpha to halve {_shown('half_life')}")
     g.add_argument("--half-life-steps", type=_int, default=None,
-                   help="the half-life in environment steps instead of iterations")
+                   help=f"the half-life in environment steps instead of iterations "
+                        f"{_shown('half_life_steps')}")
     g.add_argument("--alpha", type=_float, default=None,
                    help="a constant alpha in [0, 1], never decayed (ablation)")
     g = tr.add_argument_group("discriminator (gail, bc-gail)")
     g.add_argument("--disc-warmup-iterations", type=_int, default=None,
                    help=f"iterations with the warm-up number of epochs "
-                        f"({d.disc_warmup_iterations})")
+                        f"{_shown('disc_warmup_iterations')}")
     g.add_argument("--disc-warmup-epochs", type=_int, default=d.disc_warmup_epochs,
                    help="discriminator epochs per warm-up iteration (%(default)s)")
     g.add_argument("--disc-epochs", type=_int, default=None,
-                   help=f"discriminator epochs per iteration afterwards ({d.disc_epochs})")
+                   help=f"discriminator epochs per iteration afterwards {_shown('disc_epochs')}")
     g.add_argument("--critic", default=None, choices=CRITICS,
                    help="bce: GAIL's discriminator and reward; wasserstein: a WGAN critic "
                         "whose signed reward is added to the env reward (bce; Key-Door: "
                         "wasserstein)")
     g.add_argument("--imitation-coef", type=_float, default=None,
-                   help=f"weight of the Wasserstein critic's reward ({d.imitation_coef})")
+                   help=f"weight of the Wasserstein critic's reward {_shown('imitation_coef')}")
     g.add_argument("--frozen-discriminator", action="store_true",
-                   help="ablation (bc-gail): never train the discriminator; alpha 0.5 unless "
-                        "--alpha is given")
+                   help="never train the discriminator, so its rewards are random: bc-gail's "
+                        "ablation (alpha 0.5 unless --alpha is given), or with gail the "
+                        "paper's untrained-GAIL control (no BC term)")
+    g.add_argument("--disc-actions", default=None, choices=["executed", "sampled"],
+                   help="what the discriminator and RED see of the policy's actions: "
+                        "executed (clipped to the bounds, like the expert's) or sampled "
+                        "(the unclipped Gaussian sample, as in the authors' code) (executed)")
     g = tr.add_argument_group("RED reward (red, sail)")
     g.add_argument("--red-sigma", type=_float, default=d.red_sigma,
                    help="sigma of exp(-sigma ||f - f_hat||^2) (%(default)s)")
     g.add_argument("--red-out-dim", type=_int, default=d.red_out_dim,
                    help="output size of the RED nets; the original RED uses 128 (%(default)s)")
-    g = tr.add_argument_group("supervised BC (bc)")
+    g = tr.add_argument_group("supervised BC (bc, bc-pretrain-gail)")
     g.add_argument("--bc-epochs", type=_int, default=d.bc_epochs,
                    help="maximum epochs (%(default)s)")
+    g.add_argument("--pretrain-obs", default=None, choices=["frozen", "raw"],
+                   help="bc-pretrain-gail: frozen (the filter is fitted to the expert states "
+                        "for BC and kept for GAIL) or raw (BC on raw states, then GAIL "
+                        "starts a fresh running filter, as in the authors' code) (frozen)")
     _add_learner_options(tr)
+    _add_run_options(tr)
 
     rn = sub.add_parser("run", help="run a suite of experiments (resumable)", description=(
         "Run every (task, method, seed) of a suite, one process per run, --workers at a "
@@ -196,6 +303,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="Ray cluster address (e.g. ray://host:10001 or auto); default: "
                          "start a local Ray")
     rn.add_argument("--list", action="store_true", help="print the runs and exit")
+    rn.add_argument("--tasks", type=_names, default=None,
+                    help="comma-separated envs of the suite to run now (default: all); the "
+                         "rest can follow with another command on the same --out")
+    rn.add_argument("--methods", type=_names, default=None,
+                    help="comma-separated method names of the suite to run now, e.g. "
+                         "bc-gail,gail,bc first (default: all)")
     rp = sub.add_parser("report", help="tables and figures of a suite's results")
     rp.add_argument("dirs", nargs="+", metavar="DIR",
                     help="the --out of `bcgail run`; several are pooled into one report")
@@ -205,9 +318,21 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated envs to keep, in this order (default: all)")
     rp.add_argument("--methods", type=_names, default=None,
                     help="comma-separated method labels to keep, in this order (default: all)")
+    rp.add_argument("--per-seed", action="store_true",
+                    help="draw every seed's training curve instead of a min-max band")
 
     ev = sub.add_parser("eval", help="evaluate a trained run")
-    ev.add_argument("--run", required=True, help="directory of `bcgail train`")
+    ev.add_argument("run_dir", nargs="?", metavar="RUN", default=None,
+                    help="directory of `bcgail train` (or pass it as --run)")
+    ev.add_argument("--run", default=None, help=argparse.SUPPRESS)
+    ev.add_argument("--json", action="store_true",
+                    help="print JSON with every episode's return and length")
+    ev.add_argument("--video", default=None, metavar="FILE",
+                    help="also write the episodes as a video: FILE.mp4 or FILE.gif "
+                         "(MuJoCo renders offscreen; set MUJOCO_GL=egl or osmesa if the "
+                         "default fails)")
+    ev.add_argument("--video-episodes", type=_int, default=1,
+                    help="how many of the episodes go into --video (%(default)s)")
     ev.add_argument("--episodes", type=_int, default=20, help="episodes (%(default)s)")
     ev.add_argument("--seed", type=_int, default=10_000, help="seed of the first episode")
     ev.add_argument("--deterministic", action="store_true", help="mean actions")
@@ -220,48 +345,79 @@ def _config_from_args(args: argparse.Namespace, algo: str) -> TrainConfig:
     names = {f.name for f in fields(TrainConfig)}
     values = {k: v for k, v in vars(args).items() if k in names and v is not None}
     values["algo"] = algo
-    if algo in METHODS and METHODS[algo].supervised and "learner" in values:
-        raise UserError("--learner does not apply to bc (supervised, no policy gradient)")
-    forced = METHODS[algo].learner if algo in METHODS else None
-    if forced is not None and values.get("learner", forced) != forced:
-        raise UserError(f"--algo {algo} always uses the {forced} learner; drop --learner")
+    # The method's rules (learner, alpha, frozen discriminator, ...) are checked in one
+    # place for the CLI and suites alike: bcgail.algos.registry.resolve, called by prepare.
     if "half_life_steps" in values:
         if "half_life" in values:
             raise UserError("pass --half-life or --half-life-steps, not both")
         values["half_life"] = None
-    # The env's own defaults (the grid world's), then the flags given.
-    return TrainConfig.for_env(values.pop("env", TrainConfig.env), **values)
+    # The env's own defaults (the grid world's) or the --config file, then flags, --set.
+    return _final_config(args, values)
 
 
-class _Progress:
-    """A tqdm bar over environment steps (or BC epochs) with the run's headline numbers."""
+def _saved_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The settings of ``--config FILE`` (read once), or {} without it."""
+    if getattr(args, "config", None) is None:
+        return {}
+    if getattr(args, "_saved", None) is None:
+        from bcgail.overrides import read_config_file
 
-    def __init__(self, total: int, unit: str, quiet: bool) -> None:
-        from tqdm import tqdm
+        args._saved = read_config_file(args.config)
+    return args._saved
 
-        self.bar = tqdm(total=total, unit=unit, disable=quiet, file=sys.stderr,
-                        dynamic_ncols=True, mininterval=0.5, unit_scale=True)
-        self.done = 0
-        self.last_return: float | None = None
 
-    def __call__(self, row: dict[str, Any]) -> None:
-        if "val_loss" in row:
-            self.bar.update(1)
-            self.bar.set_postfix(train=f"{row['bc_loss']:.3f}", val=f"{row['val_loss']:.3f}")
-            return
-        self.bar.update(int(row["env_steps"]) - self.done)
-        self.done = int(row["env_steps"])
-        if row.get("episode_return") is not None:
-            self.last_return = row["episode_return"]
-        post = {"sps": f"{row['steps_per_s']:.0f}", "alpha": f"{row['alpha']:.3f}"}
-        if self.last_return is not None:
-            post["return"] = f"{self.last_return:.1f}"
-        if row.get("disc_acc_expert") is not None:
-            post["D_acc"] = f"{(row['disc_acc_expert'] + row['disc_acc_policy']) / 2:.2f}"
-        self.bar.set_postfix(post)
+def _given_dests(args: argparse.Namespace) -> set[str]:
+    """The option dests given on the command line (not defaulted): parsed again with every
+    default suppressed, so that only what was typed is left in the namespace."""
 
-    def close(self) -> None:
-        self.bar.close()
+    def suppress(parser: argparse.ArgumentParser) -> None:
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for child in action.choices.values():
+                    suppress(child)
+            else:
+                action.default = argparse.SUPPRESS
+
+    parser = build_parser()
+    suppress(parser)
+    argv = getattr(args, "argv", None)
+    return set(vars(parser.parse_args(sys.argv[1:] if argv is None else argv)))
+
+
+def _final_config(args: argparse.Namespace, values: dict[str, Any]) -> TrainConfig:
+    """The run's config: the ``--config`` file's settings (else the env's defaults), then
+    the flags given, then ``--set`` (type-checked here, range-checked by validate)."""
+    from bcgail.overrides import name_set_flags, parse_sets
+
+    sets = parse_sets(getattr(args, "set", None) or [])
+    saved = _saved_settings(args)
+    explicit = dict(values)
+    if saved:
+        # A flag's default must not undo the file's value: keep only flags typed.
+        given = _given_dests(args)
+        explicit = {k: v for k, v in values.items() if k in given or k == "algo"}
+    if sets.get("half_life") is not None and sets.get("half_life_steps") is not None:
+        raise UserError("--set half_life and half_life_steps together: give one of them")
+    explicit.update(sets)
+    # A half-life given one way switches the other way off, the env's or the file's too
+    # (else the grid world's 200k-step half-life would silently win over --half-life).
+    if explicit.get("half_life_steps") is not None:
+        explicit["half_life"] = None
+    elif explicit.get("half_life") is not None:
+        explicit["half_life_steps"] = None
+    if saved:
+        config = TrainConfig.from_dict({**saved, **explicit})
+    else:
+        config = TrainConfig.for_env(explicit.pop("env", TrainConfig.env), **explicit)
+    if sets or saved:
+        # Checked now, so that the message can name --set gamma (there is no --gamma).
+        try:
+            config.validate()
+        except UserError as exc:
+            flags = {o for a in build_parser()._subparsers._group_actions[0].choices["train"]
+                     ._actions for o in a.option_strings}
+            raise UserError(name_set_flags(str(exc), flags, sets)) from None
+    return config
 
 
 def _print_final(final: dict[str, Any], out: Path) -> None:
@@ -278,21 +434,64 @@ def _print_final(final: dict[str, Any], out: Path) -> None:
         print(f"trained in {final['train_time_s']:.0f} s; results in {out}")
 
 
-def cmd_train(args: argparse.Namespace, algo: str) -> int:
+def _episodes_in(path: str) -> int | None:
+    """How many trajectories a demos file holds (reads one small array), or None."""
+    import numpy as np
+
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            return int(len(f["episode_lengths"]))
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def cmd_train(args: argparse.Namespace, algo: str | None) -> int:
     """``bcgail train`` and ``bcgail expert train``."""
+    from bcgail.algos.registry import method_for
+
+    if algo is None:  # train without --algo: the --config file's, else the default
+        algo = _saved_settings(args).get("algo") or TrainConfig.algo
+    # A typo fails here, before torch and the envs are imported (0.1 s instead of 1.7 s).
+    method_for(algo)
+    config = _config_from_args(args, algo)
+
+    from bcgail import progress as show
     from bcgail import training
 
-    config = _config_from_args(args, algo)
     out = Path(args.out or f"runs/{algo}-{config.env}-seed{config.seed}")
     prep = training.prepare(config, out)
+    cfg, sets = prep.config, set(getattr(args, "set", None) or [])
+    from_file = bool(_saved_settings(args))
+    print(show.start_line(
+        cfg, prep.method, out, resuming=prep.resume,
+        env_given=args.env is not None or from_file or any(x.startswith("env=") for x in sets),
+        steps_given=(args.steps is not None or from_file
+                     or any(x.startswith("steps=") for x in sets)),
+        demos_total=_episodes_in(cfg.demos) if prep.demos is not None else None,
+        threads=1),  # training.run sets one torch thread (see there)
+        file=sys.stderr, flush=True)
     if prep.method.supervised:
-        progress = _Progress(prep.config.bc_epochs, "epoch", args.quiet)
+        progress: Any = show.EpochProgress(cfg.bc_epochs, cfg.bc_patience, args.quiet,
+                                           args.log_every)
     else:
-        progress = _Progress(prep.config.iterations * prep.config.batch_size, "step", args.quiet)
+        progress = show.RunProgress(cfg.iterations * cfg.batch_size, cfg.iterations,
+                                    show.warmup_for(cfg, prep.method), args.quiet,
+                                    args.log_every)
+    evaluating: list[show.EvalProgress] = []
+
+    def on_eval(episode: int, episode_return: float) -> None:
+        if not evaluating:  # training has ended: its bar goes, the evaluation's comes
+            progress.close()
+            evaluating.append(show.EvalProgress(cfg.eval_episodes, args.quiet))
+        evaluating[0](episode, episode_return)
+
     try:
-        final = training.run(prep, progress, tensorboard=not args.no_tensorboard)
+        final = training.run(prep, progress, tensorboard=not args.no_tensorboard,
+                             on_eval=on_eval)
     finally:
         progress.close()
+        for bar in evaluating:
+            bar.close()
     _print_final(final, out)
     return 0
 
@@ -325,7 +524,19 @@ def cmd_demos_collect(args: argparse.Namespace) -> int:
     _check_new_file(out)
     if args.episodes < 1 or args.random_episodes < 1:
         raise UserError("--episodes and --random-episodes must be positive")
-    if args.planner is not None:
+    if args.planner == "pursuit":
+        from bcgail.envs.carracing_registry import ENV_ID, is_carracing_fast
+        from bcgail.experts.pursuit import pursuit_actor
+
+        if args.algo is not None or args.stochastic:
+            raise UserError("--algo and --stochastic do not apply to --planner; drop them")
+        if not is_carracing_fast(args.env):
+            raise UserError(f"--planner pursuit drives {ENV_ID}, not {args.env}; pass --env "
+                            f"{ENV_ID}")
+        demos = record_demos(args.env, None, args.episodes, args.seed,
+                             {"kind": "planner", "planner": "pursuit"}, args.random_episodes,
+                             bind=pursuit_actor)
+    elif args.planner is not None:
         from bcgail.envs.keydoor import keydoor_size
         from bcgail.experts.astar import AStarExpert
 
@@ -334,7 +545,8 @@ def cmd_demos_collect(args: argparse.Namespace) -> int:
         if keydoor_size(args.env) is None:
             raise UserError(f"--planner astar plans in the Key-Door grid world, not "
                             f"{args.env}; pass --env KeyDoor-8x8-v0 (or 10x10, 12x12)")
-        demos = record_demos(args.env, AStarExpert(), args.episodes, args.seed,
+        # for_env: the reference task's id (KeyDoorRef-*) plans with the key opening the door.
+        demos = record_demos(args.env, AStarExpert.for_env(args.env), args.episodes, args.seed,
                              {"kind": "planner", "planner": "astar"}, args.random_episodes)
     elif args.sb3 is not None:
         from bcgail.data.importers import sb3_actor
@@ -402,33 +614,132 @@ def cmd_demos_info(args: argparse.Namespace) -> int:
     r = s["return"]
     print(f"return:        {r['mean']:.2f} +- {r['std']:.2f} (min {r['min']:.2f}, "
           f"max {r['max']:.2f})")
-    for key in ("expert_return", "random_return"):
-        if s[key]:
-            print(f"{key + ':':<15}{s[key]['mean']:.2f} +- {s[key]['std']:.2f} over "
-                  f"{s[key]['episodes']} episodes")
+    labels = {"expert_return": "expert_return", "random_return": "random_return",
+              "random_gaussian_return": "random_gauss"}
+    notes = {"random_return": " (uniform-random actions: the anchor of our normalised score)",
+             "random_gaussian_return": " (the untrained Gaussian policy, std 1, unclipped: "
+                                       "the paper's Random row)"}
+    for key, label in labels.items():
+        if s.get(key):
+            print(f"{label + ':':<15}{s[key]['mean']:.2f} +- {s[key]['std']:.2f} over "
+                  f"{s[key]['episodes']} episodes{notes.get(key, '')}")
     print(f"source:        {json.dumps(s['source'])}")
     return 0
 
 
-def cmd_eval(args: argparse.Namespace) -> int:
-    """``bcgail eval``."""
-    from bcgail.data.demonstrations import load_demos
-    from bcgail.evaluation import evaluate
-    from bcgail.experts.collect import load_expert
-    from bcgail.training import final_record
+def _eval_anchors(args: argparse.Namespace, config: dict[str, Any], run: Path
+                  ) -> tuple[float, float, str] | None:
+    """(expert, random, where from) for the normalised score of ``bcgail eval``.
 
+    ``--demos`` first; else the run's own demos file; else, when that path does not exist
+    here (a run copied from another machine), the anchors its ``final.json`` recorded.
+    """
+    from bcgail.data.demonstrations import load_demos
+
+    path = args.demos or config.get("demos")
+    if path and (args.demos or Path(path).is_file()):
+        meta = load_demos(path).metadata
+        expert, random = meta.get("expert_return"), meta.get("random_return")
+        return (expert["mean"], random["mean"], str(path)) if expert and random else None
+    final_path = run / "final.json"
+    if final_path.is_file():
+        try:
+            final = json.loads(final_path.read_text())
+        except (OSError, json.JSONDecodeError):
+            return None
+        if final.get("expert_return") is not None and final.get("random_return") is not None:
+            return final["expert_return"], final["random_return"], str(final_path)
+    return None
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    """``bcgail eval RUN``: the run's policy over fresh episodes, optionally as a video."""
+    if args.run_dir and args.run and Path(args.run_dir) != Path(args.run):
+        raise UserError(f"two runs given ({args.run_dir} and --run {args.run}); pass one")
+    run_arg = args.run_dir or args.run
+    if run_arg is None:
+        raise UserError("name the run to evaluate: bcgail eval RUN (the --out of "
+                        "`bcgail train`)")
     if args.episodes < 1:
         raise UserError(f"--episodes must be positive, got {args.episodes}")
-    agent, config = load_expert(args.run)
-    demos_path = args.demos or config.get("demos")
-    demos = load_demos(demos_path) if demos_path else None
-    result = evaluate(agent, config["env"], args.episodes, args.seed, args.deterministic)
-    final = final_record(result, demos, args.deterministic)
-    line = f"{config['env']} {config.get('algo')}: return {final['return_mean']:.1f} +- " \
-           f"{final['return_std']:.1f} over {args.episodes} episodes"
-    if "normalized_score" in final:
-        line += f"; expert-normalised score {final['normalized_score']:.3f}"
+    video = None
+    if args.video is not None:
+        from bcgail.video import check_video_path
+
+        video = check_video_path(args.video)
+        if not 1 <= args.video_episodes <= args.episodes:
+            raise UserError(f"--video-episodes must lie in [1, --episodes={args.episodes}], "
+                            f"got {args.video_episodes}")
+    import numpy as np
+
+    from bcgail.evaluation import agent_actor, normalized_score, run_episodes
+    from bcgail.experts.collect import load_expert
+
+    run = Path(run_arg)
+    agent, config = load_expert(run)
+    anchors = _eval_anchors(args, config, run)
+    frames: list[Any] = []
+    if video is not None:
+        from bcgail.video import first_frame_or_error, render_env
+
+        # GIFs are played at 25 frames/s at most and get big: smaller frames for them.
+        gif = video.suffix.lower() == ".gif"
+        env = render_env(config["env"], *((320, 240) if gif else (480, 360)))
+        first_frame_or_error(env)
+    else:
+        from bcgail.envs import make_env
+
+        env = make_env(config["env"])
+    # The same generator and seeds as bcgail.evaluation.evaluate: with or without --video,
+    # the returns are the same.
+    act = agent_actor(agent, env, np.random.default_rng(args.seed), args.deterministic)
+    done: list[int] = []
+    fps = float(env.metadata.get("render_fps") or 30)
+    # Render only the frames that are kept: offscreen rendering without a GPU costs far
+    # more than a simulation step. At most 30 frames/s (25 for GIF, whose players cap it).
+    every = max(1, int(np.ceil(fps / (25 if video is not None and
+                                      video.suffix.lower() == ".gif" else 30))))
+    ticks = [0]
+
+    def on_frame() -> None:
+        if video is not None and len(done) < args.video_episodes:
+            if ticks[0] % every == 0:
+                frames.append(env.render())
+            ticks[0] += 1
+
+    def on_episode(k: int, episode_return: float) -> None:
+        done.append(k)
+        ticks[0] = 0  # every episode's video starts at its first frame
+
+    result, _ = run_episodes(env, act, args.episodes, args.seed, on_episode=on_episode,
+                             on_frame=on_frame)
+    env.close()
+    record: dict[str, Any] = {
+        "run": str(run), "env": config["env"], "algo": config.get("algo"),
+        "episodes": args.episodes, "seed": args.seed, "deterministic": args.deterministic,
+        "return_mean": result.mean, "return_std": result.std,
+        "returns": result.returns, "lengths": result.lengths}
+    if anchors is not None:
+        record.update(expert_return=anchors[0], random_return=anchors[1],
+                      anchors_from=anchors[2],
+                      normalized_score=normalized_score(result.mean, anchors[0], anchors[1]))
+    if video is not None:
+        from bcgail.video import write_video
+
+        write_video(video, frames, fps / every)
+        record["video"] = str(video)
+    if args.json:
+        print(json.dumps(record, indent=2))
+        return 0
+    line = f"{config['env']} {config.get('algo')}: return {record['return_mean']:.1f} +- " \
+           f"{record['return_std']:.1f} over {args.episodes} episodes"
+    if anchors is not None:
+        line += (f"; expert-normalised score {record['normalized_score']:.3f} (anchors from "
+                 f"{anchors[2]})")
     print(line)
+    if video is not None:
+        print(f"wrote {video}: {args.video_episodes} episode(s), {len(frames)} frames at "
+              f"{fps / every:.0f} frames/s")
     return 0
 
 
@@ -438,15 +749,18 @@ def _one_line(exc: Exception) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``bcgail run``: every run of a suite; exit 1 if any failed."""
-    from bcgail.runner import DONE, FAILED, last_lines, run_suite
-    from bcgail.suite import load_suite
+    from bcgail.runner import DONE, FAILED, last_lines, lock_suite_dir, run_suite
+    from bcgail.suite import load_suite, select_runs
 
-    suite = load_suite(args.suite)
+    suite = select_runs(load_suite(args.suite), args.tasks, args.methods)
     if args.list:
         for spec in suite.runs:
             print(f"{spec.key}  algo={spec.config.algo} steps={spec.config.steps}")
         return 0
     out = Path(args.out)
+    # Locked before the first line, so a second runner on the same --out prints only its
+    # error (run_suite takes the lock again, a no-op in this process).
+    lock_suite_dir(out, args.workers, args.backend, args.address)
     print(f"suite {suite.name}: {len(suite.runs)} runs into {out} ({args.backend}, "
           f"{args.workers} at a time)", file=sys.stderr)
     states = run_suite(suite, out, args.workers, args.backend, args.address)
@@ -464,7 +778,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     from bcgail.report import write_report
 
     path = write_report([Path(d) for d in args.dirs], Path(args.out) if args.out else None,
-                        tasks=args.tasks, methods=args.methods)
+                        tasks=args.tasks, methods=args.methods, per_seed=args.per_seed)
     print(f"wrote {path}")
     return 0
 
@@ -472,6 +786,8 @@ def cmd_report(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
+    # Kept for --config, which parses them again to tell typed flags from defaults.
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     try:
         if args.command == "expert":
             return cmd_train(args, "ppo")

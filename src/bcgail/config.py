@@ -16,6 +16,38 @@ PAPER_BUDGETS = {"Hopper-v5": 1_000_000, "Reacher-v5": 2_000_000, "Ant-v5": 3_00
 LEARNERS = ("ppo", "a2c", "reinforce")
 CRITICS = ("bce", "wasserstein")
 ENCODERS = ("mlp", "conv")
+# CNN sizes for image observations (bcgail.nets.cnn.CNN_SIZES)
+CNNS = ("small", "authors")
+
+# CarRacingFast-v0 (pixels): the authors' Car Racing script (issue 15): PPO with 8 envs x
+# 128 steps, 4 epochs of 4 minibatches, lr 2.5e-4 decayed linearly, clip 0.1, entropy
+# 0.01, value coefficient 0.5, env rewards normalised by the return std; discriminator
+# batch 32, 5 epochs per iteration, no warm-up; their 20 expert trajectories and 1M
+# steps. The CNN is ours ("small", which trains on 2 cores; "authors" for theirs). Their
+# constant alpha of 0.125 for bc-gail is set by the suites (``alpha``).
+CARRACING_DEFAULTS: dict[str, Any] = {
+    "n_envs": 8, "n_steps": 128, "epochs": 4, "minibatches": 4, "lr": 2.5e-4,
+    "lr_schedule": "linear", "clip": 0.1, "entropy_coef": 0.01, "value_coef": 0.5,
+    "normalize_reward": True, "disc_batch": 32, "disc_epochs": 5,
+    "disc_warmup_iterations": 0, "n_demos": 20, "steps": 1_000_000, "cnn": "small"}
+DISC_ACTIONS = ("executed", "sampled")
+PRETRAIN_OBS = ("frozen", "raw")
+OPTIMIZERS = ("adam", "rmsprop")
+LR_SCHEDULES = ("linear", "constant")
+
+# Named groups of settings that ``preset`` applies on top of the env's defaults (flags and
+# --set still override them). "hsp": the REINFORCE trainer of the grid world's reference
+# code (Sukhbaatar et al. 2018, tesatory/hsp; method.md section 8): gamma 1, RMSprop
+# (alpha 0.97, eps 1e-6, set in the learner) at a constant lr 1e-3, no entropy bonus, one
+# gradient step per rollout of 8,192 steps (theirs: 16 threads x 500), no advantage
+# normalisation. Their value loss is ``0.05 * mean((V - R)^2)``; ours carries a factor 0.5
+# (``0.5 * mean(...)``), so the same gradient is value_coef 0.1.
+PRESETS: dict[str, dict[str, Any]] = {
+    "hsp": {"learner": "reinforce", "gamma": 1.0, "optimizer": "rmsprop",
+            "lr_schedule": "constant", "lr": 1e-3, "entropy_coef": 0.0, "value_coef": 0.1,
+            "n_envs": 128, "n_steps": 64, "epochs": 1, "minibatches": 1,
+            "normalize_advantages": False},
+}
 
 # Expert trajectories per Key-Door grid size, as in the paper (other sizes: 200).
 KEYDOOR_DEMOS = {8: 200, 10: 350, 12: 500}
@@ -40,7 +72,7 @@ def env_defaults(env_id: str) -> dict[str, Any]:
 
     size = keydoor_size(env_id)
     if size is None:
-        return {}
+        return dict(CARRACING_DEFAULTS) if env_id == "CarRacingFast-v0" else {}
     return {"learner": "reinforce", "n_envs": 64, "n_steps": 32, "epochs": 1,
             "minibatches": 16, "lr": 1e-3, "entropy_coef": 0.01, "normalize_reward": False,
             "critic": "wasserstein", "imitation_coef": 0.1, "disc_hidden": 64,
@@ -59,8 +91,9 @@ class TrainConfig:
     n_demos: int = 4
     steps: int = 1_000_000
     seed: int = 0
-    # learner: ppo, a2c or reinforce (defaults: the paper's PPO settings)
-    learner: str = "ppo"
+    # learner: ppo, a2c or reinforce; None: the method's own (ppo unless it fixes one;
+    # supervised bc has none)
+    learner: str | None = None
     n_envs: int = 8
     # worker processes stepping blocks of envs alongside this process (0: none; 1 suits
     # two cores); results are identical
@@ -69,8 +102,22 @@ class TrainConfig:
     epochs: int = 10
     minibatches: int = 32
     lr: float = 3e-4
+    # env steps over which the learning rate decays linearly to 0 (None: ``steps``); a
+    # horizon beyond ``steps`` makes a short run the exact prefix of a longer one
+    lr_horizon: int | None = None
+    adam_eps: float = 1e-5
+    # "adam" or "rmsprop" (the grid world's reference trainer), and the learning rate
+    # "linear" (decays to 0 over lr_horizon) or "constant"
+    optimizer: str = "adam"
+    lr_schedule: str = "linear"
+    # advantages normalised to mean 0, std 1 over each rollout (the reference has none)
+    normalize_advantages: bool = True
+    # a group of settings applied by for_env before the flags (PRESETS: "hsp"), or None
+    preset: str | None = None
     gamma: float = 0.99
-    gae_lambda: float = 0.95
+    # GAE's lambda; None: the learner's own (0.95 for ppo and a2c, 1 for reinforce, i.e.
+    # Monte-Carlo returns minus the baseline); a number is used by every learner
+    gae_lambda: float | None = None
     clip: float = 0.2
     value_coef: float = 0.5
     entropy_coef: float = 0.0
@@ -79,7 +126,23 @@ class TrainConfig:
     # "mlp": MLPs on the observation; "conv": a small convolution over a grid of object
     # ids, shared by policy and value, and one in the critic (the grid world's setting)
     encoder: str = "mlp"
+    # the critic's (discriminator's) own encoder, "mlp" or "conv"; None: ``encoder``'s.
+    # "mlp" on a grid reads the flat one-hot grid: about 5x cheaper per critic step with
+    # the gradient penalty at 12x12 than the convolution (benchmarks/keydoor.py)
+    disc_encoder: str | None = None
+    # the CNNs' size for image observations (CarRacingFast-v0): "small" (trains on 2 CPU
+    # cores) or "authors" (their Nature-style policy CNN and 4-conv discriminator); None
+    # for other envs, where setting it is refused
+    cnn: str | None = None
     normalize_reward: bool = True
+    # what the reward models (discriminator, RED) see of the policy's actions: "executed"
+    # (clipped to the bounds, like the expert's recorded actions) or "sampled" (the raw
+    # Gaussian sample, as in the authors' code)
+    disc_actions: str = "executed"
+    # bc-pretrain-gail's observations: "frozen" (the filter is fitted to the expert states
+    # for BC and kept for GAIL) or "raw" (BC on raw states, then a fresh running filter
+    # for GAIL, as in the authors' code)
+    pretrain_obs: str = "frozen"
     # observation filter: frozen from this iteration on (None: never frozen)
     freeze_obs_norm_at: int | None = 10
     # BC term and its schedule
@@ -116,9 +179,19 @@ class TrainConfig:
 
     @classmethod
     def for_env(cls, env: str, **overrides: Any) -> TrainConfig:
-        """A config for ``env`` with its :func:`env_defaults`, then ``overrides``."""
+        """A config for ``env`` with its :func:`env_defaults`, then the ``preset`` named in
+        ``overrides`` (:data:`PRESETS`), then ``overrides``."""
         values: dict[str, Any] = {"steps": PAPER_BUDGETS.get(env, 1_000_000)}
         values.update(env_defaults(env))
+        preset = overrides.get("preset")
+        if preset is not None:
+            if preset not in PRESETS:
+                raise UserError(f"unknown preset {preset!r}; choose one of "
+                                f"{', '.join(PRESETS)}")
+            values.update(PRESETS[preset])
+        if overrides.get("algo") == "bc":
+            # The env's learner is for policy-gradient methods; supervised BC has none.
+            values.pop("learner", None)
         values.update(overrides)
         return cls(env=env, **values)
 
@@ -131,6 +204,12 @@ class TrainConfig:
     def iterations(self) -> int:
         """Iterations needed to take at least ``steps`` environment steps."""
         return max(1, math.ceil(self.steps / self.batch_size))
+
+    @property
+    def lr_iterations(self) -> int:
+        """Iterations over which the learning rate decays to 0 (``lr_horizon``'s)."""
+        horizon = self.steps if self.lr_horizon is None else self.lr_horizon
+        return max(1, math.ceil(horizon / self.batch_size))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values, for JSON."""
@@ -158,27 +237,46 @@ class TrainConfig:
         if self.encoder not in ENCODERS:
             raise UserError(f"unknown encoder {self.encoder!r}; choose one of "
                             f"{', '.join(ENCODERS)}")
+        if self.cnn is not None and self.cnn not in CNNS:
+            raise UserError(f"--cnn must be one of {', '.join(CNNS)}, got {self.cnn!r}")
+        if self.disc_encoder is not None and self.disc_encoder not in ENCODERS:
+            raise UserError(f"--disc-encoder must be one of {', '.join(ENCODERS)}, got "
+                            f"{self.disc_encoder!r}")
         if self.critic not in CRITICS:
             raise UserError(f"unknown critic {self.critic!r}; choose one of {', '.join(CRITICS)}")
         if not self.imitation_coef > 0 or not math.isfinite(self.imitation_coef):
             raise UserError(f"--imitation-coef must be a positive number, got "
                             f"{self.imitation_coef}")
-        if self.learner not in LEARNERS:
+        if self.learner is not None and self.learner not in LEARNERS:
             raise UserError(f"unknown learner {self.learner!r}; choose one of "
                             f"{', '.join(LEARNERS)}")
-        for name in ("lr", "disc_lr", "bc_lr", "clip", "max_grad_norm", "red_sigma"):
+        if self.lr_horizon is not None and self.lr_horizon < self.steps:
+            raise UserError(f"--lr-horizon ({self.lr_horizon}) must be at least --steps "
+                            f"({self.steps}): the learning rate would reach 0 before the run "
+                            "ends; raise it or drop it")
+        if self.preset is not None and self.preset not in PRESETS:
+            raise UserError(f"unknown preset {self.preset!r}; choose one of "
+                            f"{', '.join(PRESETS)}")
+        for name, allowed in (("disc_actions", DISC_ACTIONS), ("pretrain_obs", PRETRAIN_OBS),
+                              ("optimizer", OPTIMIZERS), ("lr_schedule", LR_SCHEDULES)):
+            if getattr(self, name) not in allowed:
+                raise UserError(f"--{name.replace('_', '-')} must be one of "
+                                f"{', '.join(allowed)}, got {getattr(self, name)!r}")
+        for name in ("lr", "disc_lr", "bc_lr", "clip", "max_grad_norm", "red_sigma",
+                     "adam_eps"):
             value = getattr(self, name)
             if not value > 0 or not math.isfinite(value):
-                raise UserError(f"--{name.replace('_', '-')} must be a positive number, got {value}")
+                raise UserError(f"--{name.replace('_', '-')} must be a positive number, "
+                                f"got {value}")
         for name in ("gamma", "gae_lambda"):
             value = getattr(self, name)
+            if name == "gae_lambda" and value is None:
+                continue  # the learner's own, filled in by resolve()
             if not 0 <= value <= 1:
                 raise UserError(f"--{name.replace('_', '-')} must lie in [0, 1], got {value}")
-        if self.env_workers < 0:
-            raise UserError(f"--env-workers must be 0 or more, got {self.env_workers}")
-        if self.env_workers >= self.n_envs:
-            raise UserError(f"--env-workers must be less than --n-envs ({self.n_envs}): this "
-                            f"process steps a block of envs too; got {self.env_workers}")
+        from bcgail.envs.parallel import check_env_workers
+
+        check_env_workers(self.env_workers, self.n_envs)
         if self.seed < 0:
             raise UserError(f"--seed must be non-negative, got {self.seed}")
         if self.alpha is not None and not 0 <= self.alpha <= 1:

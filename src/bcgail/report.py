@@ -6,8 +6,8 @@
   interquartile mean with a 95 % stratified-bootstrap confidence interval over tasks and
   seeds, computed with ``rliable``.
 - Sample efficiency: the environment steps at which the training curve (mean return of
-  the episodes that ended in the last 5 iterations, normalised) first reaches 0.9, as the median over
-  the seeds that got there and how many did; and the area under the normalised curve
+  the episodes that ended in the last 5 iterations, normalised) first reaches 0.9, as the
+  median over the seeds that got there and how many did; and the area under the normalised curve
   (its mean over the run's steps, 1.0 = expert level from the first step).
 - Reward curves per task: mean over seeds and a min-max band, one line per method.
 """
@@ -18,6 +18,7 @@ import csv
 import json
 import math
 import warnings
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,9 +28,14 @@ import numpy as np
 
 from bcgail.atomic import write_atomic
 from bcgail.errors import UserError
+from bcgail.metrics import steps_to_reach
 from bcgail.paper import paper_normalised
+from bcgail.scores import normalized_score
+from bcgail.suite import parse_run_key
 
 TARGET = 0.9  # the normalised score that counts as "reached the expert"
+# The one install hint of every message (the README says the same).
+REPORT_HINT = "pip install 'bcgail[report]' (in a checkout: pip install -e '.[report]')"
 
 
 @dataclass
@@ -46,6 +52,10 @@ class RunResult:
     curve: np.ndarray  # training return per iteration (NaN where no episode ended)
     budget: int
     episodes: np.ndarray | None = None  # episodes that ended in each iteration
+    alpha: np.ndarray | None = None  # the BC weight per iteration
+    disc_acc: np.ndarray | None = None  # discriminator accuracy per iteration (NaN: none)
+    # the untrained Gaussian policy's return: the anchor of the paper's Random row
+    random_gaussian: float | None = None
 
     @property
     def trains_in_env(self) -> bool:
@@ -56,19 +66,29 @@ class RunResult:
         """Expert-normalised value(s); NaN without anchors."""
         if self.expert is None or self.random is None or self.expert == self.random:
             return np.asarray(x, dtype=float) * np.nan
-        return (np.asarray(x, dtype=float) - self.random) / (self.expert - self.random)
+        return normalized_score(np.asarray(x, dtype=float), self.expert, self.random)
 
 
-def _read_curve(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    steps, values, counts = [], [], []
+def _read_curve(path: Path) -> dict[str, np.ndarray]:
+    """Per iteration: env steps, training return, episodes, alpha and the discriminator's
+    accuracy (mean of its accuracies on expert and policy pairs; NaN where none)."""
+
+    def number(row: dict[str, str], key: str, missing: float) -> float:
+        return float(row[key]) if row.get(key) else missing
+
+    cols: dict[str, list[float]] = {k: [] for k in ("steps", "curve", "episodes", "alpha",
+                                                     "disc_acc")}
     with open(path, newline="") as f:
         for row in csv.DictReader(f):
             if not row.get("env_steps"):
                 continue
-            steps.append(int(float(row["env_steps"])))
-            values.append(float(row["episode_return"]) if row.get("episode_return") else np.nan)
-            counts.append(float(row["episodes"]) if row.get("episodes") else 1.0)
-    return np.asarray(steps), np.asarray(values), np.asarray(counts)
+            cols["steps"].append(int(float(row["env_steps"])))
+            cols["curve"].append(number(row, "episode_return", np.nan))
+            cols["episodes"].append(number(row, "episodes", 1.0))
+            cols["alpha"].append(number(row, "alpha", np.nan))
+            cols["disc_acc"].append((number(row, "disc_acc_expert", np.nan)
+                                     + number(row, "disc_acc_policy", np.nan)) / 2)
+    return {k: np.asarray(v) for k, v in cols.items()}
 
 
 def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]]:
@@ -81,29 +101,35 @@ def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]
     results, missing = [], []
     for key in meta["runs"]:
         run = root / key
-        task, method, seed = key.rsplit("/", 2)
+        task, method, seed = parse_run_key(key)
         if not (run / "final.json").is_file():
             missing.append(key)
             continue
         final = json.loads((run / "final.json").read_text())
         config = json.loads((run / "config.json").read_text())
-        steps, curve, counts = _read_curve(run / "metrics.csv")
-        results.append(RunResult(task, method, int(seed.removeprefix("seed")),
-                                 [float(r) for r in final["returns"]],
+        c = _read_curve(run / "metrics.csv")
+        results.append(RunResult(task, method, seed, [float(r) for r in final["returns"]],
                                  final.get("expert_return"), final.get("random_return"),
-                                 steps, curve, int(config["steps"]), counts))
+                                 c["steps"], c["curve"], int(config["steps"]), c["episodes"],
+                                 c["alpha"], c["disc_acc"],
+                                 final.get("random_gaussian_return")))
     return meta, results, missing
+
+
+def _runs(results: list[RunResult], task: str, method: str) -> list[RunResult]:
+    """The runs of one (task, method): the one filter every table and figure uses."""
+    return [r for r in results if r.task == task and r.method == method]
 
 
 def _share_anchors(results: list[RunResult]) -> None:
     """Runs without demonstrations (an RL baseline) take their task's anchors."""
-    anchors: dict[str, tuple[float, float]] = {}
+    anchors: dict[str, tuple[float, float, float | None]] = {}
     for r in results:
         if r.expert is not None and r.random is not None:
-            anchors.setdefault(r.task, (r.expert, r.random))
+            anchors.setdefault(r.task, (r.expert, r.random, r.random_gaussian))
     for r in results:
         if (r.expert is None or r.random is None) and r.task in anchors:
-            r.expert, r.random = anchors[r.task]
+            r.expert, r.random, r.random_gaussian = anchors[r.task]
 
 
 def _pick(wanted: Sequence[str] | None, present: list[str], what: str) -> list[str]:
@@ -134,7 +160,7 @@ def collect_results(roots: Sequence[Path], tasks: Sequence[str] | None = None,
         pooled += results
         missing += unfinished
     # Names come from unfinished runs too, so that a filter may name a task not yet run.
-    unfinished_keys = {k: tuple(k.rsplit("/", 2)[:2]) for k in missing}
+    unfinished_keys = {k: parse_run_key(k)[:2] for k in missing}
     keys = [(r.task, r.method) for r in pooled] + list(unfinished_keys.values())
     task_names = _pick(tasks, list(dict.fromkeys(k[0] for k in keys)), "task")
     method_names = _pick(methods, list(dict.fromkeys(k[1] for k in keys)), "method")
@@ -181,9 +207,7 @@ def smooth(curve: np.ndarray, window: int, counts: np.ndarray | None = None) -> 
 
 def first_reach(r: RunResult, window: int) -> int | None:
     """Env steps at which the smoothed normalised training curve first reaches TARGET."""
-    norm = r.normalise(smooth(r.curve, window, r.episodes))
-    hits = np.flatnonzero(norm >= TARGET)
-    return int(r.steps[hits[0]]) if len(hits) else None
+    return steps_to_reach(r.steps, r.normalise(smooth(r.curve, window, r.episodes)), TARGET)
 
 
 def area_under_curve(r: RunResult, window: int) -> float:
@@ -205,7 +229,7 @@ def iqm_intervals(scores: dict[str, np.ndarray], reps: int = 2000, seed: int = 0
         from rliable import library as rly
         from rliable import metrics
     except ImportError:
-        raise UserError("reports need rliable: pip install 'bcgail[report]'") from None
+        raise UserError(f"reports need rliable: {REPORT_HINT}") from None
     # rliable 1.2 draws its resamples from NumPy's global generator (its random_state
     # argument does not reach them), so seed that one here and put it back afterwards.
     saved = np.random.get_state()
@@ -229,63 +253,238 @@ def _digits(values: list[float]) -> int:
     return 3 if scale < 2 else (2 if scale < 20 else 1)
 
 
-def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], out: Path,
-                window: int) -> list[Path]:
-    """One PNG per task: mean training return over seeds with a min-max band; a method
-    that takes no env steps (bc) is a level line at its final evaluation return."""
+# One colour per method name, the same in every report. bc-gail, the paper's method, gets
+# the strongest colour (and a thicker line); red is RED's, so no other method is red.
+METHOD_COLOURS = {"bc-gail": "#0033cc", "gail": "#2ca02c", "red": "#d62728",
+                  "sail": "#ff7f0e", "bc": "#555555", "bc-pretrain-gail": "#9467bd",
+                  "ppo": "#8c564b", "reinforce": "#e377c2"}
+# Other labels (a suite's own, e.g. an ablation's) draw from these, chosen by a stable
+# hash of the name, so a label keeps its colour from one report to the next.
+SPARE_COLOURS = ["#17becf", "#bcbd22", "#7f7f7f", "#1f77b4", "#ff9896", "#98df8a",
+                 "#c49c94", "#f7b6d2", "#dbdb8d", "#9edae5", "#c5b0d5", "#ffbb78"]
+DPI = 200  # PNG resolution; the SVG beside it scales without one
+
+
+def method_colour(method: str) -> str:
+    """The fixed colour of a method label."""
+    if method in METHOD_COLOURS:
+        return METHOD_COLOURS[method]
+    return SPARE_COLOURS[zlib.crc32(method.encode()) % len(SPARE_COLOURS)]
+
+
+def _line_width(method: str) -> float:
+    return 2.2 if method == "bc-gail" else 1.3
+
+
+def _pyplot() -> Any:
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        raise UserError("reports need matplotlib: pip install 'bcgail[report]'") from None
+        raise UserError(f"reports need matplotlib: {REPORT_HINT}") from None
+    return plt
+
+
+def steps_label(x: float, _pos: Any = None) -> str:
+    """Axis label of an env step count: 0, 500, 100k, 1.5M."""
+    if abs(x) >= 1e6:
+        return f"{x / 1e6:.3g}M"
+    if abs(x) >= 1e3:
+        return f"{x / 1e3:.3g}k"
+    return f"{x:.0f}"
+
+
+def _steps_axis(ax: Any) -> None:
+    from matplotlib.ticker import FuncFormatter
+
+    ax.xaxis.set_major_formatter(FuncFormatter(steps_label))
+    ax.set_xlabel("environment steps")
+
+
+def _save(fig: Any, path: Path) -> Path:
+    """``path`` (PNG at :data:`DPI`) and the same figure as SVG beside it."""
+    for target, fmt in ((path, "png"), (path.with_suffix(".svg"), "svg")):
+        # bbox_inches="tight" keeps the legend, which sits outside the axes.
+        write_atomic(target, lambda tmp, fmt=fmt: fig.savefig(
+            tmp, dpi=DPI, format=fmt, bbox_inches="tight"))
+    return path
+
+
+def _legend_outside(ax: Any) -> None:
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+
+
+def _stack(runs: list[RunResult], values: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Steps and a (seeds, iterations) array cut to the shortest run."""
+    n = min(len(v) for v in values)
+    return runs[0].steps[:n], np.stack([v[:n] for v in values])
+
+
+def _band_text(per_seed: bool) -> str:
+    return ("thin lines: each seed; thick: their mean" if per_seed
+            else "line: mean over seeds; band: min to max over the seeds")
+
+
+def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], out: Path,
+                window: int, per_seed: bool = False) -> list[Path]:
+    """One figure per task (PNG and SVG): mean training return over seeds with a min-max
+    band, or every seed's curve with ``per_seed``; a method that takes no env steps (bc)
+    is a level line at its final evaluation return."""
+    plt = _pyplot()
     paths = []
     for task in tasks:
-        fig, ax = plt.subplots(figsize=(6, 4))
+        fig, ax = plt.subplots(figsize=(6.4, 4))
         anchors = None
         for method in methods:
-            runs = [r for r in results if r.task == task and r.method == method]
+            runs = _runs(results, task, method)
             if not runs:
                 continue
             anchors = anchors or (runs[0].expert, runs[0].random)
-            color = f"C{methods.index(method) % 10}"  # a method's colour in every figure
+            colour, width = method_colour(method), _line_width(method)
             if not any(r.trains_in_env for r in runs):
                 # Fitted offline (bc): its final evaluation, as a level to compare with.
                 ax.axhline(float(np.mean([x for r in runs for x in r.returns])),
-                           color=color, linestyle="-.",
-                           linewidth=1.2, label=f"{method} (offline; final evaluation, "
-                                                f"{len(runs)} seeds)")
+                           color=colour, linestyle="-.", linewidth=width,
+                           label=f"{method} (offline; final evaluation, {len(runs)} seeds)")
                 continue
-            n = min(len(r.steps) for r in runs)
-            curves = np.stack([smooth(r.curve, window, r.episodes)[:n] for r in runs])
-            steps = runs[0].steps[:n]
+            steps, curves = _stack(runs, [smooth(r.curve, window, r.episodes) for r in runs])
             with warnings.catch_warnings():
                 # Iterations before any episode ended are NaN in every seed.
                 warnings.simplefilter("ignore", RuntimeWarning)
                 mean = np.nanmean(curves, axis=0)
                 low, high = np.nanmin(curves, axis=0), np.nanmax(curves, axis=0)
-            ax.plot(steps, mean, color=color, label=f"{method} ({len(runs)} seeds)")
-            ax.fill_between(steps, low, high, color=color, alpha=0.15, linewidth=0)
+            # A run of very few iterations leaves one smoothed point: mark the points, or
+            # the line would not show at all.
+            marker = "o" if np.isfinite(mean).sum() < 3 else None
+            ax.plot(steps, mean, color=colour, linewidth=width, marker=marker,
+                    label=f"{method} ({len(runs)} seeds)", zorder=3 if method == "bc-gail" else 2)
+            if per_seed:
+                for curve in curves:
+                    ax.plot(steps, curve, color=colour, linewidth=0.7, alpha=0.45)
+            else:
+                ax.fill_between(steps, low, high, color=colour, alpha=0.15, linewidth=0)
         if anchors and anchors[0] is not None:
             ax.axhline(anchors[0], color="k", linestyle="--", linewidth=1, label="expert")
             ax.axhline(anchors[1], color="grey", linestyle=":", linewidth=1, label="random")
-        ax.set_xlabel("environment steps")
-        ax.set_ylabel("training episode return")
-        ax.set_title(task)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = out / f"curves-{task}.png"
-        write_atomic(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
+        _steps_axis(ax)
+        ax.set_ylabel(f"training episode return\n(episodes of the last {window} iterations)")
+        ax.set_title(f"{task}\n{_band_text(per_seed)}", fontsize=9)
+        _legend_outside(ax)
+        paths.append(_save(fig, out / f"curves-{task}.png"))
         plt.close(fig)
-        paths.append(path)
     return paths
+
+
+def plot_signals(results: list[RunResult], tasks: list[str], methods: list[str], out: Path
+                 ) -> list[Path]:
+    """One figure per task: alpha (the BC weight) and the discriminator's accuracy (mean
+    of its accuracies on expert and policy pairs) over training, mean over seeds with a
+    min-max band. Methods without a BC term or a discriminator are left out of a panel."""
+    plt = _pyplot()
+    paths = []
+    for task in tasks:
+        fig, axes = plt.subplots(1, 2, figsize=(9.6, 3.6))
+        drawn = False
+        for method in methods:
+            runs = [r for r in _runs(results, task, method) if r.trains_in_env]
+            for ax, key in zip(axes, ("alpha", "disc_acc")):
+                values = [getattr(r, key) for r in runs]
+                if not values or any(v is None for v in values):
+                    continue
+                steps, arr = _stack(runs, values)
+                if key == "alpha" and not np.nanmax(arr, initial=0.0) > 0:
+                    continue  # no BC term (alpha 0 throughout)
+                if not np.isfinite(arr).any():
+                    continue  # no discriminator
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    mean = np.nanmean(arr, axis=0)
+                    low, high = np.nanmin(arr, axis=0), np.nanmax(arr, axis=0)
+                colour = method_colour(method)
+                ax.plot(steps, mean, color=colour, linewidth=_line_width(method),
+                        label=f"{method} ({len(runs)} seeds)")
+                ax.fill_between(steps, low, high, color=colour, alpha=0.15, linewidth=0)
+                drawn = True
+        if not drawn:
+            plt.close(fig)
+            continue
+        axes[0].set_ylabel("alpha (weight of the BC term)")
+        axes[0].set_ylim(-0.02, 1.02)
+        axes[1].set_ylabel("discriminator accuracy\n(mean on expert and policy pairs)")
+        axes[1].axhline(0.5, color="grey", linestyle=":", linewidth=1)
+        for ax in axes:
+            _steps_axis(ax)
+        axes[0].set_title("alpha", fontsize=9)
+        axes[1].set_title("discriminator accuracy (0.5: cannot tell them apart)", fontsize=9)
+        fig.suptitle(f"{task}: {_band_text(False)}", fontsize=9)
+        handles: dict[str, Any] = {}
+        for ax in axes:
+            for h, label in zip(*ax.get_legend_handles_labels()):
+                handles.setdefault(label, h)
+        axes[1].legend(handles.values(), handles.keys(), fontsize=7, loc="upper left",
+                       bbox_to_anchor=(1.01, 1.0), frameon=False)
+        fig.tight_layout()
+        paths.append(_save(fig, out / f"training-{task}.png"))
+        plt.close(fig)
+    return paths
+
+
+def plot_profiles(scores: dict[str, np.ndarray], out: Path, reps: int = 2000, seed: int = 0
+                  ) -> Path | None:
+    """rliable's performance profiles: per method, the fraction of (task, seed) runs whose
+    final normalised score exceeds tau, with 95 % stratified-bootstrap bands. None for
+    fewer than two runs in all."""
+    if not scores or sum(s.size for s in scores.values()) < 2:
+        return None
+    try:
+        from rliable import library as rly
+        from rliable import plot_utils
+    except ImportError:
+        raise UserError(f"reports need rliable: {REPORT_HINT}") from None
+    plt = _pyplot()
+    values = np.concatenate([s.ravel() for s in scores.values()])
+    taus = np.linspace(min(0.0, float(values.min())), max(1.1, float(values.max())), 101)
+    saved = np.random.get_state()  # seeded as in iqm_intervals: the same file every time
+    np.random.seed(seed)
+    try:
+        profiles, cis = rly.create_performance_profile(scores, taus, reps=reps)
+    finally:
+        np.random.set_state(saved)
+    fig, ax = plt.subplots(figsize=(6.4, 4))
+    plot_utils.plot_performance_profiles(
+        profiles, taus, performance_profile_cis=cis, ax=ax,
+        colors={m: method_colour(m) for m in scores},
+        xlabel=r"expert-normalised score $\tau$",
+        ylabel=r"fraction of runs with score $> \tau$")
+    for line in ax.get_lines():
+        line.set_label(line.get_label())
+    ax.legend([plt.Line2D([], [], color=method_colour(m), linewidth=_line_width(m))
+               for m in scores], list(scores), fontsize=7, loc="upper left",
+              bbox_to_anchor=(1.01, 1.0), frameon=False)
+    ax.set_title("performance profiles over all tasks and seeds\n(band: 95 % stratified "
+                 "bootstrap CI)", fontsize=9)
+    path = _save(fig, out / "profiles.png")
+    plt.close(fig)
+    return path
+
+
+def _gaussian_normalised(r: RunResult) -> float:
+    """The run's final mean return normalised with the untrained-policy anchor (the
+    paper's Random row), or with the uniform one when its demos predate that anchor."""
+    random = r.random_gaussian if r.random_gaussian is not None else r.random
+    if r.expert is None or random is None or r.expert == random:
+        return math.nan
+    return float(normalized_score(float(np.mean(r.returns)), r.expert, random))
 
 
 def paper_section(results: list[RunResult], tasks: list[str], methods: list[str]
                   ) -> list[str]:
-    """Our normalised scores beside the paper's Table 1 (each normalised with its own
-    expert and random rows), for the tasks and methods the paper has; else nothing."""
+    """Our normalised scores beside the paper's Table 1, for the tasks and methods the paper
+    has; else nothing. Both sides use one definition of random: the paper's Random row is
+    the untrained Gaussian policy, so ours is normalised with our untrained-policy anchor
+    where the demos carry it (marked * where they do not and the uniform one is used)."""
     pairs = [(t, m) for t in tasks for m in methods if paper_normalised(t, m) is not None]
     if not pairs:
         return []
@@ -298,19 +497,23 @@ def paper_section(results: list[RunResult], tasks: list[str], methods: list[str]
         cells = []
         for task in shown:
             theirs = paper_normalised(task, method)
-            runs = [r for r in results if r.task == task and r.method == method]
-            ours = np.mean([float(r.normalise(np.mean(r.returns))) for r in runs]) \
-                if runs else math.nan
-            cells.append(f"{_fmt(float(ours), 2)} / {_fmt(theirs, 2)}")
+            runs = _runs(results, task, method)
+            ours = np.mean([_gaussian_normalised(r) for r in runs]) if runs else math.nan
+            uniform = any(r.random_gaussian is None for r in runs)
+            cells.append(f"{_fmt(float(ours), 2)}{'*' if uniform else ''} / {_fmt(theirs, 2)}")
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
-    lines += ["", "The paper's experts are stronger than ours and its budgets are 1M (Hopper), "
+    lines += ["", "Random = the untrained Gaussian policy (std 1, unclipped actions) on both "
+              "sides, as the paper's Random row; * = our demos lack that anchor, so the "
+              "uniform-random one is used.",
+              "", "The paper's experts are stronger than ours and its budgets are 1M (Hopper), "
               "2M (Reacher) and 3M steps; a suite with smaller budgets compares learning "
               "speed more than final scores.", ""]
     return lines
 
 
 def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: int = 5,
-                 tasks: Sequence[str] | None = None, methods: Sequence[str] | None = None
+                 tasks: Sequence[str] | None = None, methods: Sequence[str] | None = None,
+                 per_seed: bool = False
                  ) -> Path:
     """Write ``report.md`` and the curve figures for the suite(s) in ``roots``.
 
@@ -334,25 +537,27 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
     for method in methods:
         cells = []
         for task in tasks:
-            runs = [r for r in results if r.task == task and r.method == method]
+            runs = _runs(results, task, method)
             pooled = [x for r in runs for x in r.returns]
             d = _digits(pooled) if pooled else 1
             cells.append(f"{np.mean(pooled):.{d}f} +- {np.std(pooled):.{d}f} ({len(runs)})"
                          if pooled else "n/a")
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
-    for label, idx in (("expert", 0), ("random", 1)):
+    for label, idx in (("expert", 0), ("random", 1), ("random (untrained policy)", 2)):
         cells = []
         for task in tasks:
             r = next(r for r in results if r.task == task)
-            value = (r.expert, r.random)[idx]
+            value = (r.expert, r.random, r.random_gaussian)[idx]
             cells.append(_fmt(value, _digits([value]) if value is not None else 1))
         lines.append(f"| *{label}* | " + " | ".join(cells) + " |")
     lines += ["", "(n) = seeds. Expert: the shipped demonstrations' mean return; random: a "
-              "uniform-random policy.", "",
+              "uniform-random policy (the anchor of our normalised scores); random "
+              "(untrained policy): the untrained Gaussian policy, std 1, unclipped actions "
+              "(the paper's Random row; the anchor of the comparison with Table 1).", "",
               "## Expert-normalised score (mean over seeds)", ""]
     lines.append("| method | " + " | ".join(tasks) + " | IQM [95 % CI] |")
     lines.append("|---|" + "---|" * (len(tasks) + 1))
-    n_seeds = {m: min(sum(r.task == t and r.method == m for r in results) for t in tasks)
+    n_seeds = {m: min(len(_runs(results, t, m)) for t in tasks)
                for m in methods}
     score_matrix = {}
     for method in methods:
@@ -360,14 +565,14 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
         if k > 0:
             score_matrix[method] = np.array(
                 [[float(r.normalise(np.mean(r.returns))) for r in
-                  sorted([r for r in results if r.task == t and r.method == method],
+                  sorted(_runs(results, t, method),
                          key=lambda r: r.seed)[:k]] for t in tasks]).T
     finite = {m: s for m, s in score_matrix.items() if np.isfinite(s).all()}
     iqm = iqm_intervals(finite) if finite else {}
     for method in methods:
         cells = []
         for task in tasks:
-            runs = [r for r in results if r.task == task and r.method == method]
+            runs = _runs(results, task, method)
             vals = [float(r.normalise(np.mean(r.returns))) for r in runs]
             cells.append(_fmt(float(np.mean(vals)), 3) if vals else "n/a")
         ci = iqm.get(method)
@@ -388,8 +593,7 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
     for method in methods:
         cells = []
         for task in tasks:
-            runs = [r for r in results if r.task == task and r.method == method
-                    and r.trains_in_env]
+            runs = [r for r in _runs(results, task, method) if r.trains_in_env]
             if not runs:
                 cells += ["n/a", "n/a"]
                 continue
@@ -398,8 +602,24 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
                          else f"never (0/{len(runs)})")
             cells.append(_fmt(float(np.mean([area_under_curve(r, window) for r in runs])), 3))
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
-    figures = plot_curves(results, tasks, methods, out, window)
-    lines += ["", "## Curves", ""] + [f"![{p.stem}]({p.name})" for p in figures] + [""]
+    figures = plot_curves(results, tasks, methods, out, window, per_seed)
+    lines += ["", "## Curves", "",
+              f"Training return per task ({_band_text(per_seed)}; the legend gives each "
+              "method's number of seeds). Each figure is also an SVG of the same name.", ""]
+    lines += [f"![{p.stem}]({p.name})" for p in figures] + [""]
+    signals = plot_signals(results, tasks, methods, out)
+    if signals:
+        lines += ["## Alpha and discriminator accuracy", "",
+                  "The BC weight alpha and the discriminator's accuracy (mean of its "
+                  "accuracies on expert and on policy pairs) per iteration; "
+                  f"{_band_text(False)}.", ""]
+        lines += [f"![{p.stem}]({p.name})" for p in signals] + [""]
+    profile = plot_profiles(finite, out)
+    if profile is not None:
+        lines += ["## Performance profiles", "",
+                  "The fraction of a method's (task, seed) runs whose final expert-normalised "
+                  "score exceeds tau (rliable; 95 % stratified-bootstrap band), over the seeds "
+                  "every task has.", "", f"![{profile.stem}]({profile.name})", ""]
     report = out / "report.md"
     write_atomic(report, lambda tmp: tmp.write_text("\n".join(lines)))
     return report

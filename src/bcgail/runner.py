@@ -4,6 +4,11 @@ Resumable by construction: a run whose directory holds ``final.json`` is done an
 skipped; any other run is started again, and ``bcgail train``'s own checkpoint resume
 continues it from its last iteration. A failed run keeps its log
 (``OUT/logs/<env>/<method>/seed<k>.log``) and does not stop the others.
+
+One runner per suite directory (it holds ``OUT/.lock``), one process per run (each run
+holds its own directory's lock). A local runner's children die with it, SIGKILL
+included (Linux: ``PR_SET_PDEATHSIG``); a run whose lock another process still holds is
+watched until that process ends, never started a second time.
 """
 
 from __future__ import annotations
@@ -23,9 +28,14 @@ from typing import TextIO
 from bcgail.atomic import write_json_atomic
 from bcgail.config import TrainConfig
 from bcgail.errors import UserError
+from bcgail.locks import is_locked, lock_dir, release_dir
 from bcgail.suite import RunSpec, Suite
 
 QUEUED, RUNNING, DONE, FAILED = "queued", "running", "done", "failed"
+
+# Set by the local runner in each child's environment: the pid the child must die with.
+RUNNER_PID = "BCGAIL_RUNNER_PID"
+_PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
 
 
 @dataclass
@@ -47,7 +57,7 @@ class RunState:
         try:
             with open(path, newline="") as f:
                 last = None
-                for last in csv.DictReader(f):
+                for last in csv.DictReader(f):  # noqa: B007 - read to keep the last row
                     pass
             if last is None or not last.get("env_steps"):
                 return 0.0
@@ -89,8 +99,9 @@ def _launch_local(state: RunState, out: Path) -> subprocess.Popen:
     state.log.parent.mkdir(parents=True, exist_ok=True)
     log = open(state.log, "a")  # appended: a resumed run keeps the earlier attempts' log
     _log_start(log)
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", RUNNER_PID: str(os.getpid())}
     proc = subprocess.Popen(child_command(cfg_path, state.out), stdout=log,
-                            stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                            stderr=subprocess.STDOUT, env=env)
     log.close()
     return proc
 
@@ -140,7 +151,24 @@ class LiveView:
 def run_suite(suite: Suite, out: Path, workers: int, backend: str = "local",
               address: str | None = None, stream: TextIO = sys.stderr,
               poll: float = 0.5) -> list[RunState]:
-    """Run every unfinished run of ``suite`` into ``out``; return the final states."""
+    """Run every unfinished run of ``suite`` into ``out``; return the final states.
+
+    Holds the lock on ``out`` meanwhile: a second runner on it is refused.
+    """
+    lock_suite_dir(out, workers, backend, address)
+    try:
+        return _run_suite_locked(suite, out, workers, backend, address, stream, poll)
+    finally:
+        release_dir(out)
+
+
+def lock_suite_dir(out: Path, workers: int, backend: str = "local",
+                   address: str | None = None) -> None:
+    """Check the runner's arguments, then take the lock on ``out`` for this process.
+
+    Done before anything is written, so a runner refused here changes nothing; taking it
+    again in the same process is a no-op (see :mod:`bcgail.locks`).
+    """
     if workers < 1:
         raise UserError(f"--workers must be positive, got {workers}")
     if backend not in ("local", "ray"):
@@ -149,6 +177,11 @@ def run_suite(suite: Suite, out: Path, workers: int, backend: str = "local",
         raise UserError("--address applies to --backend ray only")
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out} is a file; pass a directory")
+    lock_dir(out)
+
+
+def _run_suite_locked(suite: Suite, out: Path, workers: int, backend: str,
+                      address: str | None, stream: TextIO, poll: float) -> list[RunState]:
     states = prepare_states(suite, out)
     for st in states:
         path = config_file(out, st.spec)
@@ -191,14 +224,27 @@ def _run_local(states: list[RunState], out: Path, workers: int, view: LiveView,
                poll: float) -> None:
     _stop_on_sigterm()
     queue = [s for s in states if s.status == QUEUED]
-    running: dict[str, tuple[RunState, subprocess.Popen]] = {}
+    # proc None: the run is locked by a process this runner did not start (one left by
+    # a killed runner where the kernel could not stop it); it is watched, not started twice.
+    running: dict[str, tuple[RunState, subprocess.Popen | None]] = {}
     try:
         while queue or running:
             while queue and len(running) < workers:
                 st = queue.pop(0)
-                running[st.spec.key] = (st, _launch_local(st, out))
+                # A watched run keeps its worker slot: its process uses that core.
+                running[st.spec.key] = (st, None if _held_elsewhere(st) else
+                                        _launch_local(st, out))
                 st.status, st.started = RUNNING, time.monotonic()
             for key, (st, proc) in list(running.items()):
+                if proc is None:
+                    if not is_locked(st.out):
+                        del running[key]
+                        if (st.out / "final.json").is_file():
+                            st.status = DONE
+                        else:  # it stopped unfinished: start it, resuming its checkpoint
+                            st.status = QUEUED
+                            queue.insert(0, st)
+                    continue
                 code = proc.poll()
                 if code is not None:
                     _finish(st, code)
@@ -206,11 +252,24 @@ def _run_local(states: list[RunState], out: Path, workers: int, view: LiveView,
             view.update(states)
             time.sleep(poll)
     finally:
-        # Interrupted: stop the children; rerunning the command resumes them.
+        # Interrupted: stop the children; rerunning the command resumes them. A watched
+        # run's process is not ours to stop.
         for st, proc in running.values():
-            proc.terminate()
-            proc.wait(timeout=30)
+            if proc is not None:
+                proc.terminate()
+                proc.wait(timeout=30)
             st.status = QUEUED
+
+
+def _held_elsewhere(st: RunState) -> bool:
+    """Whether another process holds the run's lock; noted in the run's log if so."""
+    if not is_locked(st.out):
+        return False
+    st.log.parent.mkdir(parents=True, exist_ok=True)
+    with open(st.log, "a") as log:
+        log.write(f"--- waiting {time.strftime('%Y-%m-%d %H:%M:%S')}: {st.out} is locked by "
+                  "another process (a run left by an earlier runner?); not started twice\n")
+    return True
 
 
 def _finish(st: RunState, code: int) -> None:
@@ -276,10 +335,36 @@ def last_lines(path: Path, n: int = 3) -> str:
     return " | ".join(lines[-n:])
 
 
+def die_with_runner() -> None:
+    """Make the kernel SIGKILL this run when the local runner that started it dies (Linux).
+
+    A runner killed with SIGKILL cannot stop its children; without this they would train
+    on as orphans while a rerun of the command starts the same runs again. The kill is
+    safe: every checkpoint is written atomically, and the rerun resumes from it. Where
+    prctl is missing the run's lock still keeps a rerun from starting it twice.
+    """
+    runner = os.environ.get(RUNNER_PID)
+    if runner is None or not sys.platform.startswith("linux"):
+        return  # started by hand or by Ray: nobody to die with
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) != 0:
+            return
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != int(runner):
+        # The runner died before prctl took effect, so no signal will come: stop now.
+        raise UserError(f"the runner (pid {runner}) that started this run has gone; rerun "
+                        "its `bcgail run` command to resume the run")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Child entry point: ``python -m bcgail.runner CONFIG_JSON OUT`` trains one run."""
     from bcgail import training
 
+    die_with_runner()
     args = sys.argv[1:] if argv is None else argv
     config = TrainConfig.from_dict(json.loads(Path(args[0]).read_text()))
     out = Path(args[1])

@@ -1,22 +1,60 @@
-"""Experts and demonstrations that ship with the repository, under ``data/<env id>/``."""
+"""Experts and demonstrations that ship inside the package, under ``bcgail/assets/<env id>/``.
+
+They are package data, found through :mod:`importlib.resources`, so an editable checkout,
+``pip install .`` and a wheel all see the same files. ``BCGAIL_DATA`` names another folder
+of the same layout and, when set, replaces the shipped one (say, for experts of your own).
+"""
 
 from __future__ import annotations
 
 import os
+from importlib import resources
 from pathlib import Path
 
-# data/ sits at the repository root, two levels above this package (src layout);
-# BCGAIL_DATA points elsewhere, e.g. for an installed (non-editable) copy.
-DATA_DIR = Path(os.environ.get("BCGAIL_DATA", Path(__file__).resolve().parents[2] / "data"))
+DATA_ENV = "BCGAIL_DATA"
+
+
+def data_dir() -> Path:
+    """The folder the shipped experts and demos are read from.
+
+    ``$BCGAIL_DATA`` when set, else the package's ``assets/`` folder. Read on every call,
+    not at import, so that a test or a long-lived process may change the variable.
+    """
+    override = os.environ.get(DATA_ENV)
+    if override:
+        return Path(override)
+    # A regular install (wheel, sdist, editable) is on disk: files() is then a Path. A
+    # zipped install is not supported, because np.load and torch.load need real files.
+    return Path(str(resources.files("bcgail") / "assets"))
 
 
 def shipped_demos(env_id: str) -> Path | None:
     """The shipped demonstrations file for ``env_id``, or None if there is none."""
-    path = DATA_DIR / env_id / "demos.npz"
+    path = data_dir() / env_id / "demos.npz"
     return path if path.is_file() else None
 
 
-def shipped_expert(env_id: str) -> Path | None:
-    """The shipped expert directory for ``env_id``, or None if there is none."""
-    path = DATA_DIR / env_id / "expert"
-    return path if (path / "policy.pt").is_file() else None
+def shipped_envs() -> list[str]:
+    """The env ids that have a shipped demonstrations file, sorted."""
+    root = data_dir()
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir() if (p / "demos.npz").is_file())
+
+
+def missing_demos_message(env_id: str) -> str:
+    """Why there are no default demonstrations for ``env_id``, and what to do instead.
+
+    Names the folder that was searched (and whether ``BCGAIL_DATA`` chose it), so that a
+    wrong override or an install without the data is told apart from an env that simply
+    has none.
+    """
+    root = data_dir()
+    where = f"{root} (from ${DATA_ENV})" if os.environ.get(DATA_ENV) else str(root)
+    fix = "pass --demos FILE (make one with `bcgail demos collect`)"
+    if not root.is_dir():
+        return f"no default demonstrations for {env_id}: the data folder {where} does not " \
+               f"exist; {fix}" + (f", or unset {DATA_ENV}" if os.environ.get(DATA_ENV) else "")
+    have = shipped_envs()
+    return (f"no demonstrations for {env_id} in {where} (expected {env_id}/demos.npz; "
+            f"there are: {', '.join(have) or 'none'}); {fix}")

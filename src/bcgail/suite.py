@@ -25,6 +25,7 @@ and the seed, in that order. Its directory is ``OUT/<env>/<method>/seed<k>``.
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -48,7 +49,21 @@ class RunSpec:
     @property
     def key(self) -> str:
         """``<env>/<method>/seed<k>``: the run's directory under the suite's output."""
-        return f"{self.task}/{self.method}/seed{self.seed}"
+        return run_key(self.task, self.method, self.seed)
+
+
+def run_key(task: str, method: str, seed: int) -> str:
+    """``<env>/<method>/seed<k>``, the one spelling of a run's place in a suite."""
+    return f"{task}/{method}/seed{seed}"
+
+
+def parse_run_key(key: str) -> tuple[str, str, int]:
+    """(task, method, seed) of a :func:`run_key`; UserError for anything else."""
+    parts = key.split("/")
+    if len(parts) != 3 or not parts[2].startswith("seed") or not parts[2][4:].isdigit():
+        raise UserError(f"{key!r} is not a run key (<env>/<method>/seed<k>); the suite's "
+                        ".suite/suite.json is damaged: rerun `bcgail run` to rewrite it")
+    return parts[0], parts[1], int(parts[2][4:])
 
 
 @dataclass(frozen=True)
@@ -134,14 +149,28 @@ def load_suite(name_or_path: str) -> Suite:
                  runs)
 
 
+def select_runs(suite: Suite, tasks: list[str] | None, methods: list[str] | None) -> Suite:
+    """The suite cut down to the named tasks and methods (None keeps all), for running a
+    grid in stages into one output directory; unknown names are refused."""
+    for kind, wanted, have in (("task", tasks, [r.task for r in suite.runs]),
+                               ("method", methods, [r.method for r in suite.runs])):
+        unknown = sorted(set(wanted or ()) - set(have))
+        if unknown:
+            raise UserError(f"suite {suite.name} has no {kind} {', '.join(unknown)}; choose "
+                            f"from {', '.join(dict.fromkeys(have))}")
+    runs = [r for r in suite.runs if (tasks is None or r.task in tasks)
+            and (methods is None or r.method in methods)]
+    return dataclasses.replace(suite, runs=runs)
+
+
 def validate_run(config: TrainConfig, where: str) -> None:
-    """The checks :func:`bcgail.training.prepare` makes that need no files or envs."""
+    """The checks :func:`bcgail.training.prepare` makes that need no files or envs: the
+    config's ranges and the method's rules (:func:`bcgail.algos.registry.resolve`)."""
+    from bcgail.algos.registry import resolve
     from bcgail.envs import check_env_id
-    from bcgail.training import method_for
 
     try:
-        config.validate()
-        method_for(config.algo)
+        resolve(config)
         check_env_id(config.env)
     except UserError as exc:
         raise UserError(f"{where}: {exc}") from None

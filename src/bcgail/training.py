@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -14,10 +15,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from bcgail.algos.bc import BCConfig, split_train_val, train_bc
-from bcgail.algos.registry import METHODS, Method
+from bcgail.algos.bc import BCConfig, BCTerm, split_train_val, train_bc
+from bcgail.algos.registry import Method, resolve
 from bcgail.atomic import can_create, write_atomic, write_json_atomic
-from bcgail.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
+from bcgail.checkpoint import (CHECKPOINT, check_resumable, load_resume_checkpoint,
+                               save_checkpoint)
 from bcgail.config import TrainConfig
 from bcgail.data.demonstrations import Demonstrations, check_fits_env, load_demos
 from bcgail.envs import make_env, make_vec_env
@@ -27,15 +29,17 @@ from bcgail.learners.loop import LoopSettings, OnPolicyLoop
 from bcgail.learners.base import LearnerConfig
 from bcgail.learners.policy_gradient import make_policy_gradient
 from bcgail.learners.ppo import make_ppo
-from bcgail.metrics import MetricsLogger, truncate_metrics
+from bcgail.locks import LOCK_FILE, lock_dir, release_dir
+from bcgail.metrics import BC_COLUMNS, MetricsLogger, truncate_metrics
 from bcgail.nets.agent import Agent
-from bcgail.nets.policy import grid_shape, obs_categories, space_dims
-from bcgail.rewards.base import EnvReward
+from bcgail.nets.policy import grid_shape, image_shape, obs_categories, space_dims
+from bcgail.rewards.base import EnvReward, Pairs
 from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
 from bcgail.rewards.red import RED, SAIL, REDConfig
 from bcgail.rewards.wasserstein import WassersteinCritic
 from bcgail.schedules import AlphaSchedule, Constant, HalfLife, HalfLifeSteps
-from bcgail.shipped import shipped_demos
+from bcgail.overrides import PROVENANCE_KEY, provenance
+from bcgail.shipped import missing_demos_message, shipped_demos
 
 
 @dataclasses.dataclass
@@ -47,13 +51,6 @@ class Prepared:
     out: Path
     demos: Demonstrations | None
     resume: bool = False
-
-
-def method_for(algo: str) -> Method:
-    """The method named ``algo``, or :class:`UserError` listing the known ones."""
-    if algo not in METHODS:
-        raise UserError(f"unknown algo {algo!r}; choose one of {', '.join(METHODS)}")
-    return METHODS[algo]
 
 
 def schedule_for(config: TrainConfig, method: Method) -> AlphaSchedule | None:
@@ -76,7 +73,8 @@ def check_out_dir(out: Path, config: TrainConfig) -> bool:
     """
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out} is a file; pass a directory path")
-    if out.is_dir() and any(out.iterdir()):
+    # The lock file alone is no content: a run killed before writing its config left it.
+    if out.is_dir() and any(p.name != LOCK_FILE for p in out.iterdir()):
         saved_path = out / "config.json"
         if not saved_path.is_file():
             raise UserError(f"--out {out} is not empty and holds no run; pass a new "
@@ -88,6 +86,9 @@ def check_out_dir(out: Path, config: TrainConfig) -> bool:
             saved = json.loads(saved_path.read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise UserError(f"cannot read {saved_path} ({exc}); pass a new --out") from None
+        # Where the run came from (version, commit) is not part of its config: a run
+        # resumes under a newer commit too.
+        saved.pop(PROVENANCE_KEY, None)
         wanted = config.to_dict()
         differ = sorted(k for k in set(saved) | set(wanted) if saved.get(k) != wanted.get(k))
         if differ:
@@ -104,70 +105,95 @@ def check_out_dir(out: Path, config: TrainConfig) -> bool:
 def prepare(config: TrainConfig, out: str | Path) -> Prepared:
     """Validate the config, the env, the demos and ``out``; resolve defaults.
 
-    Raises :class:`UserError` for anything wrong; writes nothing.
+    Raises :class:`UserError` for anything wrong; writes nothing. A valid run then takes
+    the exclusive lock on ``out`` (creating it and its ``.lock`` file), held until
+    :func:`run` finishes or the process ends, so a second writer of the same run is refused.
     """
-    config = dataclasses.replace(config)
-    config.validate()
-    method = method_for(config.algo)
-    if config.alpha is not None and not method.bc_term:
-        raise UserError(f"--alpha applies to bc-gail only, not {config.algo}; drop --alpha")
-    if config.frozen_discriminator:
-        if config.algo != "bc-gail":
-            raise UserError(f"--frozen-discriminator applies to bc-gail only, not {config.algo}")
-        # The ablation of method.md 3: random rewards and alpha held at 0.5 unless given.
-        config.alpha = 0.5 if config.alpha is None else config.alpha
-    if method.learner is not None:
-        config.learner = method.learner
-    if config.learner != "ppo":
-        # A2C and REINFORCE are on-policy: one pass over each rollout.
-        config.epochs = 1
-    if config.learner == "reinforce":
-        config.gae_lambda = 1.0  # Monte-Carlo returns minus the baseline, no GAE
-    if method.reward == "env":
-        # An RL expert keeps adapting its filter; only imitation freezes it (method.md 2).
-        config.freeze_obs_norm_at = None
-    if method.pretrain_bc:
-        # The filter is fitted to the expert states for BC and kept for GAIL (see _run_loop).
-        config.freeze_obs_norm_at = 0
+    config, method = resolve(config)
     env = make_env(config.env)
     if config.encoder == "conv" and grid_shape(env.observation_space) is None:
         raise UserError(f"--encoder conv needs a 2-D grid of object ids, not observations "
                         f"{env.observation_space}; use --encoder mlp")
+    if config.disc_encoder == "conv" and grid_shape(env.observation_space) is None:
+        raise UserError(f"--set disc_encoder=conv needs a 2-D grid of object ids, not "
+                        f"observations {env.observation_space}; use disc_encoder=mlp")
+    check_image_settings(config, method, env.observation_space)
     demos = None
     if method.needs_demos:
         if config.demos is None:
             shipped = shipped_demos(config.env)
             if shipped is None:
-                raise UserError(f"no demonstrations ship for {config.env}; pass --demos FILE "
-                                "(make one with `bcgail demos collect`)")
+                raise UserError(missing_demos_message(config.env))
             config.demos = str(shipped)
         demos = load_demos(config.demos)
         check_fits_env(demos, config.env, env.observation_space, env.action_space)
         demos = demos.first(config.n_demos)
     env.close()
     out = Path(out)
-    resume = check_out_dir(out, config)
+    check_out_dir(out, config)  # refuse a wrong --out before the lock creates anything
+    lock_dir(out)
+    try:
+        # Again under the lock: another writer may have started or finished meanwhile.
+        resume = check_out_dir(out, config)
+        if resume:
+            check_resumable(out)  # two damaged checkpoints: refused before anything starts
+    except BaseException:
+        release_dir(out)
+        raise
     return Prepared(config, method, out, demos, resume)
 
 
+def check_image_settings(config: TrainConfig, method: Method, observation_space: Any) -> None:
+    """Refuse settings that do not fit the observations: ``--cnn`` off images, and on
+    images no CNN size or a net that cannot read pixels (the grid encoder, RED, SAIL and
+    the Wasserstein critic have no image path)."""
+    if image_shape(observation_space) is None:
+        if config.cnn is not None:
+            raise UserError(f"--cnn applies to uint8 image observations only, not "
+                            f"{observation_space}; drop --cnn")
+        return
+    if config.cnn is None:
+        raise UserError(f"image observations {observation_space} need a CNN: pass --cnn "
+                        "small or --cnn authors")
+    if config.encoder != "mlp":
+        raise UserError(f"--encoder {config.encoder} is for grids of object ids; image "
+                        "observations are read by the CNN (--cnn)")
+    if method.reward in ("red", "sail"):
+        raise UserError(f"--algo {method.name} has no image network; use gail, bc-gail or "
+                        "bc-pretrain-gail on image observations")
+    if method.reward == "gail" and config.critic != "bce":
+        raise UserError(f"--critic {config.critic} has no image network; use --critic bce "
+                        "on image observations")
+
+
 def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = None,
-        tensorboard: bool = True) -> dict[str, Any]:
-    """Train, save ``policy.pt``, evaluate, write ``final.json``; return the final record."""
+        tensorboard: bool = True, on_eval: Callable[[int, float], None] | None = None
+        ) -> dict[str, Any]:
+    """Train, save ``policy.pt``, evaluate, write ``final.json``; return the final record.
+
+    ``on_iteration(row)`` sees each iteration's (or BC epoch's) metrics, ``on_eval(k,
+    return)`` each episode of the final evaluation.
+    """
     cfg, method, out, demos = prep.config, prep.method, prep.out, prep.demos
     # The nets are tiny: one thread avoids the contention (and spin-waiting) that several
     # threads cause on a small, shared machine, and keeps runs reproducible.
     torch.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
     if not prep.resume:
-        write_json_atomic(out / "config.json", cfg.to_dict())
-    checkpoint = load_checkpoint(out / CHECKPOINT) if (out / CHECKPOINT).exists() else None
-    # Rows logged after the last checkpoint are run again: drop them so none is doubled.
+        write_json_atomic(out / "config.json", {**cfg.to_dict(), PROVENANCE_KEY: provenance()})
+    checkpoint, note = load_resume_checkpoint(out)
+    if note is not None:
+        # A damaged latest checkpoint: the run goes on from the spare; say so once.
+        print(f"warning: {note}", file=sys.stderr, flush=True)
+    # Rows logged after the checkpoint resumed from are run again: drop them so none is
+    # doubled (from the spare checkpoint that is one row more than from the latest).
     truncate_metrics(out / "metrics.csv", int(checkpoint["iteration"]) if checkpoint else 0)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     generator = torch.Generator().manual_seed(cfg.seed)
     start = time.perf_counter()
-    logger = MetricsLogger(out, tensorboard=tensorboard)
+    logger = MetricsLogger(out, tensorboard=tensorboard,
+                           columns=BC_COLUMNS if method.supervised else None)
     try:
         if method.supervised:
             agent, env_steps = _run_bc(cfg, demos, generator, logger, on_iteration, out), 0
@@ -179,11 +205,13 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
         logger.close()
     agent.save(out / "policy.pt")
     train_time = time.perf_counter() - start
-    result = evaluate(agent, cfg.env, cfg.eval_episodes, deterministic=cfg.eval_deterministic)
+    result = evaluate(agent, cfg.env, cfg.eval_episodes, deterministic=cfg.eval_deterministic,
+                      on_episode=on_eval)
     final = final_record(result, demos, cfg.eval_deterministic)
     final.update(env_steps=env_steps, train_time_s=train_time,
                  steps_per_s=env_steps / train_time if env_steps else None)
     write_json_atomic(out / "final.json", final)
+    release_dir(out)  # finished: any later writer is refused by final.json instead
     return final
 
 
@@ -199,6 +227,12 @@ def final_record(result: EvalResult, demos: Demonstrations | None, deterministic
         record.update(expert_return=expert["mean"], random_return=random["mean"],
                       normalized_score=normalized_score(result.mean, expert["mean"],
                                                         random["mean"]))
+        gauss = meta.get("random_gaussian_return")
+        if gauss:
+            # The paper's Table 1 normalises against its untrained-policy Random row.
+            record.update(random_gaussian_return=gauss["mean"],
+                          normalized_score_gaussian=normalized_score(
+                              result.mean, expert["mean"], gauss["mean"]))
     return record
 
 
@@ -215,12 +249,17 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
               checkpoint: dict[str, Any] | None) -> tuple[Agent, int]:
     envs = make_vec_env(cfg.env, cfg.n_envs, cfg.seed, cfg.env_workers)
     agent = Agent.for_spaces(envs.single_observation_space, envs.single_action_space,
-                             shared=cfg.shared_trunk, encoder=cfg.encoder)
+                             shared=cfg.shared_trunk, encoder=cfg.encoder,
+                             cnn=cfg.cnn or "small")  # (prepare refused images without one)
     if method.pretrain_bc and checkpoint is None:
         assert demos is not None
         _fit_bc(cfg, agent, demos, generator, out)  # a resumed run has these weights already
-    learner_config = LearnerConfig(cfg.lr, cfg.epochs, cfg.minibatches, cfg.value_coef,
-                                   cfg.entropy_coef, cfg.max_grad_norm)
+    learner_config = LearnerConfig(lr=cfg.lr, epochs=cfg.epochs, minibatches=cfg.minibatches,
+                                   value_coef=cfg.value_coef, entropy_coef=cfg.entropy_coef,
+                                   max_grad_norm=cfg.max_grad_norm, adam_eps=cfg.adam_eps,
+                                   optimizer=cfg.optimizer, lr_schedule=cfg.lr_schedule,
+                                   normalize_advantages=cfg.normalize_advantages)
+    assert cfg.learner is not None  # resolve() names the learner of every loop method
     if cfg.learner == "ppo":
         learner = make_ppo(agent.policy, learner_config, generator, cfg.clip)
     else:
@@ -228,10 +267,15 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
     reward_model = make_reward_model(cfg, method, envs.single_observation_space,
                                      envs.single_action_space, generator)
     expert = (demos.observations, demos.actions) if demos is not None else None
-    settings = LoopSettings(cfg.iterations, cfg.n_steps, cfg.gamma, cfg.gae_lambda,
-                            cfg.normalize_reward, cfg.freeze_obs_norm_at, cfg.bc_batch)
+    settings = LoopSettings(iterations=cfg.iterations, lr_iterations=cfg.lr_iterations,
+                            n_steps=cfg.n_steps, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda,
+                            normalize_reward=cfg.normalize_reward,
+                            freeze_obs_norm_at=cfg.freeze_obs_norm_at,
+                            reward_actions=cfg.disc_actions)
     loop = OnPolicyLoop(envs, agent, learner, reward_model, schedule_for(cfg, method), expert,
-                        settings, rng, generator, cfg.seed)
+                        settings, rng, generator, cfg.seed,
+                        extra_loss=bc_term_factory(cfg.bc_batch, generator)
+                        if method.bc_term else None)
     if checkpoint is not None:
         loop.load_state_dict(checkpoint)
 
@@ -247,29 +291,44 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
     return agent, loop.env_steps
 
 
+def bc_term_factory(batch_size: int, generator: torch.Generator
+                    ) -> Callable[[float, Pairs], BCTerm]:
+    """The loop's extra-loss factory for the paper's method: ``alpha * L_BC`` on fresh
+    expert minibatches of ``batch_size`` (states through the agent's filter)."""
+
+    def make(alpha: float, expert: Pairs) -> BCTerm:
+        return BCTerm(expert.obs, expert.actions, alpha, batch_size, generator)
+
+    return make
+
+
 def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
                       action_space: Any, generator: torch.Generator) -> Any:
     """The reward model a method names, built from the run's settings."""
     obs_dim, act_dim, discrete = space_dims(observation_space, action_space)
     categories = obs_categories(observation_space)
-    grid = grid_shape(observation_space) if cfg.encoder == "conv" else None
+    disc_encoder = cfg.encoder if cfg.disc_encoder is None else cfg.disc_encoder
+    grid = grid_shape(observation_space) if disc_encoder == "conv" else None
 
     def discriminator() -> GAILDiscriminator:
-        config = DiscriminatorConfig(cfg.disc_hidden, cfg.disc_lr, cfg.disc_batch,
-                                     cfg.grad_penalty, cfg.disc_warmup_iterations,
-                                     cfg.disc_warmup_epochs, cfg.disc_epochs)
+        config = DiscriminatorConfig(hidden=cfg.disc_hidden, lr=cfg.disc_lr,
+                                     batch_size=cfg.disc_batch, grad_penalty=cfg.grad_penalty,
+                                     warmup_iterations=cfg.disc_warmup_iterations,
+                                     warmup_epochs=cfg.disc_warmup_epochs,
+                                     epochs=cfg.disc_epochs)
         if cfg.critic == "wasserstein":
             return WassersteinCritic(obs_dim, act_dim, discrete, config, generator,
                                      cfg.imitation_coef, not cfg.frozen_discriminator,
                                      categories, grid)
         return GAILDiscriminator(obs_dim, act_dim, discrete, config, generator,
                                  trainable=not cfg.frozen_discriminator,
-                                 obs_categories=categories, grid=grid)
+                                 obs_categories=categories, grid=grid,
+                                 image=image_shape(observation_space), cnn=cfg.cnn or "small")
 
     def red() -> RED:
         return RED(obs_dim, act_dim, discrete,
-                   REDConfig(cfg.red_hidden, cfg.red_out_dim, cfg.red_sigma,
-                             epochs=cfg.red_epochs), generator)
+                   REDConfig(hidden=cfg.red_hidden, out_dim=cfg.red_out_dim,
+                             sigma=cfg.red_sigma, epochs=cfg.red_epochs), generator)
 
     if method.reward == "gail":
         return discriminator()
@@ -277,7 +336,12 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
         return red()
     if method.reward == "sail":
         return SAIL(discriminator(), red())
-    return EnvReward()
+    if method.reward == "env":
+        return EnvReward()
+    if method.reward == "none":
+        raise ValueError(f"{method.name} is supervised: it has no reward model and never "
+                         "runs the loop")
+    raise ValueError(f"{method.name}: unknown reward {method.reward!r}")
 
 
 def _fit_bc(cfg: TrainConfig, agent: Agent, demos: Demonstrations, generator: torch.Generator,
@@ -286,23 +350,19 @@ def _fit_bc(cfg: TrainConfig, agent: Agent, demos: Demonstrations, generator: to
 
     BC never sees its own states, so the filter is fitted to the training demos and then
     frozen: the policy acts with exactly the transform it was trained on (and, for
-    bc-pretrain-gail, keeps it for the GAIL phase).
+    bc-pretrain-gail, keeps it for the GAIL phase). With ``pretrain_obs="raw"`` (the
+    authors' bc-pretrain-gail) BC trains on raw states and the filter is left untouched,
+    so the GAIL phase starts a fresh running filter under the pretrained weights.
     """
     train_rows, val_rows = split_train_val(demos.n_episodes, demos.episode_lengths,
                                            cfg.bc_val_fraction)
-    agent.normalizer.update(demos.observations[train_rows])
-    agent.normalizer.frozen = True
-    obs = agent.normalize_flat(demos.observations)
+    if cfg.pretrain_obs == "raw":
+        obs = demos.observations.reshape(len(demos.observations), -1).astype(np.float32)
+    else:
+        agent.normalizer.update(demos.observations[train_rows])
+        agent.normalizer.frozen = True
+        obs = agent.normalize_flat(demos.observations)
     history: list[dict[str, float]] = []
-
-    def record(rec: dict[str, float]) -> None:
-        history.append(rec)
-        if on_epoch is not None:
-            on_epoch(rec)
-
-    train_bc(agent.policy, obs, demos.actions, train_rows, val_rows,
-             BCConfig(cfg.bc_epochs, cfg.bc_batch, cfg.bc_lr, cfg.max_grad_norm,
-                      cfg.bc_patience), generator, record)
 
     def write(tmp: Path) -> None:
         with open(tmp, "w", newline="") as f:
@@ -310,21 +370,45 @@ def _fit_bc(cfg: TrainConfig, agent: Agent, demos: Demonstrations, generator: to
             writer.writeheader()
             writer.writerows(history)
 
-    write_atomic(out / "bc_history.csv", write)
+    best = {"val": float("inf"), "epoch": -1.0, "rises": 0.0}
+
+    def record(rec: dict[str, float]) -> None:
+        # What train_bc decides on, mirrored for the progress line: the best validation
+        # loss (whose weights are kept) and the consecutive rises that stop it.
+        prev = history[-1]["val_loss"] if history else None
+        history.append(rec)
+        if rec["val_loss"] < best["val"]:
+            best["val"], best["epoch"] = rec["val_loss"], rec["epoch"]
+        best["rises"] = best["rises"] + 1 if prev is not None and rec["val_loss"] > prev else 0
+        # Rewritten every epoch (it is small), so a long BC shows its curve as it goes.
+        write_atomic(out / "bc_history.csv", write)
+        if on_epoch is not None:
+            on_epoch({**rec, "best_val_loss": best["val"], "best_epoch": best["epoch"],
+                      "rises": best["rises"]})
+
+    train_bc(agent.policy, obs, demos.actions, train_rows, val_rows,
+             BCConfig(epochs=cfg.bc_epochs, batch_size=cfg.bc_batch, lr=cfg.bc_lr,
+                      max_grad_norm=cfg.max_grad_norm, patience=cfg.bc_patience),
+             generator, record)
 
 
 def _run_bc(cfg: TrainConfig, demos: Demonstrations | None, generator: torch.Generator,
             logger: MetricsLogger, on_iteration: Callable[[dict[str, Any]], None] | None,
             out: Path) -> Agent:
     assert demos is not None
-    agent = Agent.for_spaces(*_spaces(cfg.env), shared=cfg.shared_trunk, encoder=cfg.encoder)
+    agent = Agent.for_spaces(*_spaces(cfg.env), shared=cfg.shared_trunk, encoder=cfg.encoder,
+                             cnn=cfg.cnn or "small")  # (prepare refused images without one)
+
+    start = time.perf_counter()
 
     def on_epoch(rec: dict[str, float]) -> None:
         row = {"iteration": rec["epoch"], "env_steps": 0, "bc_loss": rec["train_loss"],
-               "alpha": 1.0}
-        logger.log(row)
+               "val_loss": rec["val_loss"], "best_val_loss": rec["best_val_loss"],
+               "alpha": 1.0, "wall_time": time.perf_counter() - start}
+        # TensorBoard by epoch: every BC row has env_steps 0.
+        logger.log(row, step=int(rec["epoch"]))
         if on_iteration is not None:
-            on_iteration({**row, "val_loss": rec["val_loss"]})
+            on_iteration({**row, "best_epoch": rec["best_epoch"], "rises": rec["rises"]})
 
     _fit_bc(cfg, agent, demos, generator, out, on_epoch)
     return agent

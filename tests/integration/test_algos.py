@@ -15,7 +15,7 @@ from bcgail import training
 from bcgail.config import TrainConfig
 from bcgail.envs import make_vec_env
 from bcgail.learners.rollout import RolloutCollector
-from bcgail.metrics import COLUMNS, read_metrics
+from bcgail.metrics import BC_COLUMNS, COLUMNS, read_metrics
 from bcgail.nets.agent import Agent
 
 SMALL = dict(n_envs=2, n_steps=512, minibatches=4, epochs=2, disc_warmup_iterations=1,
@@ -41,7 +41,8 @@ def test_each_algo_runs_on_pendulum(algo: str, tmp_path: Path, pendulum_demos_fi
     assert saved["episodes"] == 2 and math.isfinite(saved["return_mean"])
     assert len(saved["returns"]) == 2
     rows = read_metrics(out / "metrics.csv")
-    assert list(rows[0]) == COLUMNS
+    # Supervised BC logs epochs, with only the columns that apply to it.
+    assert list(rows[0]) == (BC_COLUMNS if algo == "bc" else COLUMNS)
     if algo == "bc":
         assert final["env_steps"] == 0
         assert all(r["env_steps"] == "0" for r in rows)
@@ -54,9 +55,15 @@ def test_each_algo_runs_on_pendulum(algo: str, tmp_path: Path, pendulum_demos_fi
     if algo == "bc-gail":
         alphas = [float(r["alpha"]) for r in rows]
         assert alphas == pytest.approx([1.0, 0.5 ** 0.1, 0.5 ** 0.2])
-        assert all(float(r["bc_loss"]) > -10 for r in rows)
+        # The BC term lowers the BC loss: measured 1.124 -> 1.075 -> 1.088.
+        bc = [float(r["bc_loss"]) for r in rows]
+        assert min(bc[1:]) < bc[0] - 0.02, bc
     if algo in ("gail", "bc-gail"):
-        assert all(0 <= float(r["disc_acc_expert"]) <= 1 for r in rows)
+        # The discriminator learns: its loss falls after the first iteration (measured
+        # 4.26 -> 2.44 -> 3.03, both methods). Its accuracy on separable pairs is checked
+        # in tests/unit/test_rewards.py; three tiny epochs here are too few for that.
+        disc = [float(r["disc_loss"]) for r in rows]
+        assert max(disc[1:]) < disc[0] - 0.5, disc
     Agent.load(out / "policy.pt")  # weights only, loads back
 
 
@@ -68,14 +75,18 @@ def test_every_algo_with_every_learner(algo: str, learner: str, tmp_path: Path,
                      demos=str(pendulum_demos_file), n_demos=2, steps=2048)
     rows = read_metrics(out / "metrics.csv")
     assert [int(r["env_steps"]) for r in rows] == [1024, 2048]
-    assert all(math.isfinite(float(r["policy_loss"])) for r in rows)
+    # The learner reported its losses every iteration (check_finite vets their values).
+    assert all(r["policy_loss"] and r["value_loss"] and r["entropy"] for r in rows)
     config = json.loads((out / "config.json").read_text())
     assert config["learner"] == learner
     if learner != "ppo":
         assert config["epochs"] == 1 and rows[0]["approx_kl"] == ""
     assert config["gae_lambda"] == (1.0 if learner == "reinforce" else 0.95)
     if algo == "bc-gail":
-        assert float(rows[0]["bc_loss"]) > -10 and float(rows[0]["alpha"]) == 1.0
+        # The BC term lowers the BC loss with each learner (measured: ppo 1.124 -> 1.075,
+        # a2c and reinforce 1.167 -> 1.112).
+        assert float(rows[1]["bc_loss"]) < float(rows[0]["bc_loss"]) - 0.02
+        assert float(rows[0]["alpha"]) == 1.0
     assert math.isfinite(final["return_mean"])
 
 
@@ -86,8 +97,8 @@ def test_bc_pretrain_gail_starts_from_bc_weights_and_keeps_the_filter(
     assert (out / "bc_history.csv").exists()
     saved = torch.load(out / "policy.pt", weights_only=True)["obs_norm"]
     # The filter holds the expert training states' statistics, never the agent's.
-    from bcgail.data.demonstrations import load_demos
     from bcgail.algos.bc import split_train_val
+    from bcgail.data.demonstrations import load_demos
     demos = load_demos(pendulum_demos_file).first(3)
     train_rows, _ = split_train_val(3, demos.episode_lengths, 0.3)
     expected = demos.observations[train_rows].astype(np.float64).mean(0)
@@ -95,12 +106,27 @@ def test_bc_pretrain_gail_starts_from_bc_weights_and_keeps_the_filter(
     assert saved["frozen"]
 
 
-@pytest.mark.parametrize("algo", ["bc", "gail", "bc-gail", "bc-pretrain-gail", "red", "sail"])
-def test_discrete_actions_on_cartpole(algo: str, tmp_path: Path, cartpole_demos_file: Path
-                                      ) -> None:
+@pytest.mark.parametrize("algo", ["bc", "bc-pretrain-gail"])
+def test_cloned_discrete_policy_beats_a_random_one_on_cartpole(
+        algo: str, tmp_path: Path, cartpole_demos_file: Path) -> None:
+    # A random policy averages 25 (100 episodes); these measured 157 to 304 over seeds
+    # 0 and 1 (the demonstrator balances for 500).
     final, _ = run(tmp_path, algo=algo, env="CartPole-v1", demos=str(cartpole_demos_file),
                    n_demos=3, steps=2048)
-    assert final["return_mean"] >= 8
+    assert final["return_mean"] >= 100, final["returns"]
+
+
+@pytest.mark.parametrize("algo", ["gail", "bc-gail", "red", "sail"])
+def test_discrete_actions_on_cartpole(algo: str, tmp_path: Path, cartpole_demos_file: Path
+                                      ) -> None:
+    # 2048 steps are too few for these to leave the near-uniform initial policy (measured:
+    # the random policy's 17.5 on the two evaluation seeds): this checks that they train
+    # on discrete actions, not that they learn.
+    final, out = run(tmp_path, algo=algo, env="CartPole-v1", demos=str(cartpole_demos_file),
+                     n_demos=3, steps=2048)
+    rows = read_metrics(out / "metrics.csv")
+    assert final["env_steps"] == 2048 and len(final["returns"]) == 2
+    assert all(r["policy_loss"] and r["reward_mean"] for r in rows)
 
 
 def test_same_seed_same_curve_and_weights(tmp_path: Path, pendulum_demos_file: Path) -> None:

@@ -3,25 +3,11 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-
-def bcgail(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "bcgail", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=300)
-
-
-def assert_clean_error(proc: subprocess.CompletedProcess, fragment: str) -> None:
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
-    assert lines[0].startswith("error: ") and fragment in lines[0], lines[0]
-    assert "Traceback" not in proc.stderr
-
+from tests.conftest import assert_clean_error, bcgail
 
 TINY = ["--n-envs", "2", "--n-steps", "256", "--minibatches", "2", "--epochs", "1",
         "--eval-episodes", "1", "--quiet", "--no-tensorboard"]
@@ -84,7 +70,13 @@ BAD_TRAIN = [
     (["--unknown-flag"], "unrecognized arguments"),
     (["--env-workers", "8"], "--env-workers must be less than --n-envs (8)"),
     (["--learner", "sgd"], "invalid choice"),
-    (["--algo", "gail", "--frozen-discriminator"], "applies to bc-gail only"),
+    (["--algo", "red", "--frozen-discriminator"], "applies to gail and bc-gail only"),
+    (["--algo", "bc", "--learner", "a2c"], "--learner does not apply to bc"),
+    (["--algo", "reinforce", "--learner", "ppo"], "always uses the reinforce learner"),
+    (["--algo", "gail", "--pretrain-obs", "raw"], "--pretrain-obs applies to bc-pretrain-gail"),
+    (["--algo", "bc", "--disc-actions", "sampled"], "--disc-actions applies to methods"),
+    (["--steps", "4096", "--lr-horizon", "2048"], "--lr-horizon (2048) must be at least"),
+    (["--algo", "bc-gial"], "did you mean 'bc-gail'?"),
 ]
 
 

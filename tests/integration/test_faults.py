@@ -52,8 +52,10 @@ def test_cli_exits_3_on_divergence(pendulum_demos_file: Path, tmp_path: Path) ->
          "--lr", "1e30", "--out", str(out), "--quiet", "--no-tensorboard"],
         capture_output=True, text=True, timeout=120)
     assert proc.returncode == 3
+    # The start line says what runs; after it, the one error line and nothing else.
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: non-finite"), proc.stderr
+    assert len(lines) == 2 and lines[0].startswith("start: gail on Pendulum-v1"), proc.stderr
+    assert lines[1].startswith("error: non-finite"), proc.stderr
     assert not (out / "final.json").exists()
 
 

@@ -4,20 +4,13 @@ imitation-library trajectory folder and a Stable-Baselines3 model zip."""
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 from bcgail.data.demonstrations import load_demos
-from tests.conftest import pendulum_controller
-
-
-def bcgail(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "bcgail", *args], capture_output=True,
-                          text=True, timeout=300, env={**os.environ, **(env or {})})
+from tests.conftest import bcgail, pendulum_controller
 
 
 def controller_episodes(n: int) -> list[dict]:

@@ -71,10 +71,13 @@ def test_resume_refuses_a_different_config(pendulum_demos_file: Path, tmp_path: 
     out = tmp_path / "run"
     out.mkdir()
     # An unfinished run: its config and nothing else.
+    from bcgail.algos.registry import resolve
     from bcgail.cli import _config_from_args, build_parser
 
     args = build_parser().parse_args([*ARGS, "--demos", str(pendulum_demos_file)])
-    (out / "config.json").write_text(json.dumps(_config_from_args(args, "bc-gail").to_dict()))
+    # A run saves its resolved config (the method's implied settings filled in).
+    saved, _ = resolve(_config_from_args(args, "bc-gail"))
+    (out / "config.json").write_text(json.dumps(saved.to_dict()))
     changed = command(pendulum_demos_file, out)
     changed[changed.index("--steps") + 1] = "25600"
     proc = subprocess.run(changed, capture_output=True, text=True)

@@ -11,7 +11,7 @@ import pytest
 from bcgail.errors import UserError
 from bcgail.runner import DONE, FAILED, run_suite
 from bcgail.suite import load_suite
-from tests.integration.test_cli import assert_clean_error, bcgail
+from tests.conftest import assert_clean_error, bcgail
 
 SUITE = """
 name = "t"

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from bcgail.data.demonstrations import ARRAY_KEYS, load_demos, validate
+from bcgail.data.demonstrations import ARRAY_KEYS, Demonstrations, load_demos, validate
 from bcgail.errors import UserError
 
 DTYPES = st.sampled_from([np.float32, np.float64, np.int64, np.int32, np.bool_, np.uint8])
@@ -28,15 +28,18 @@ META = st.one_of(
                               st.lists(st.integers(), max_size=3)), max_size=5))
 
 
-def load_bytes(data: bytes) -> None:
+def load_bytes(data: bytes) -> Demonstrations | None:
+    """Load ``data`` as a demos file: the dataset, checked consistent, or None if it was
+    refused with a :class:`UserError` (any other exception fails the test)."""
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "x.npz"
         path.write_bytes(data)
         try:
             demos = load_demos(path)
         except UserError:
-            return
+            return None
         validate(demos)  # anything accepted must be consistent
+        return demos
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -53,7 +56,7 @@ def test_random_arrays_load_or_refuse_cleanly(arrays: dict, meta: dict, use_meta
 @settings(max_examples=100, deadline=None)
 @given(st.binary(max_size=512))
 def test_random_bytes_are_refused(data: bytes) -> None:
-    load_bytes(data)
+    assert load_bytes(data) is None
 
 
 @settings(max_examples=300, deadline=None)

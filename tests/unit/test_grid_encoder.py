@@ -13,7 +13,7 @@ from bcgail.nets.policy import TorchPolicy
 from bcgail.rewards.base import Pairs
 from bcgail.rewards.gail import DiscriminatorConfig
 from bcgail.rewards.wasserstein import WassersteinCritic
-from tests.unit.test_wasserstein import assert_snapshot_matches
+from tests.conftest import assert_snapshot_matches
 
 
 def conv_agent(size: int) -> Agent:

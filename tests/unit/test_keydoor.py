@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env
 import bcgail.envs  # noqa: F401 - registers the ids
 from bcgail.envs import make_vec_env
 from bcgail.envs.keydoor import (AGENT, AGENT_ON_KEY, AGENT_WITH_KEY, DOOR_LOCKED, DOOR_OPEN,
-                                 DOWN, GOAL, KEY, LEFT, PICKUP, RIGHT, TOGGLE, UP, WALL,
+                                 DOWN, GOAL, KEY, PICKUP, RIGHT, TOGGLE, UP, WALL,
                                  KeyDoorState, KeyDoorVectorEnv, max_steps_for, render,
                                  sample_episode, transition)
 from bcgail.experts.astar import AStarExpert
@@ -103,7 +103,7 @@ def test_vector_env_matches_single_envs_and_auto_resets() -> None:
     rng = np.random.default_rng(0)
     expert = [AStarExpert() for _ in range(n)]
     ended = {"terminated": 0, "truncated": 0}
-    for t in range(300):
+    for _ in range(300):
         # Experts in some envs (episodes that succeed), random actions in others (time-outs).
         act = np.array([expert[i](obs[i]) if i < 2 else rng.integers(6) for i in range(n)])
         obs, rew, term, trunc, info = vec.step(act)
@@ -133,7 +133,7 @@ def test_astar_solves_every_episode(size: int) -> None:
         assert terminated and reward == 1.0, f"episode {ep} not solved"
 
 
-def bfs_length(state: KeyDoorState) -> int:
+def bfs_length(state: KeyDoorState, door_opens_on_pickup: bool = False) -> int:
     """Shortest number of actions to the goal, by breadth-first search that uses the env's
     own transition function as the model (independent of the planner's)."""
     def key(s: KeyDoorState) -> tuple:
@@ -145,7 +145,7 @@ def bfs_length(state: KeyDoorState) -> int:
         s, depth = queue.popleft()
         for a in range(6):
             nxt = s.copy()
-            if transition(nxt, np.array([a]))[0]:
+            if transition(nxt, np.array([a]), door_opens_on_pickup)[0]:
                 return depth + 1
             k = key(nxt)
             if k not in seen:
@@ -166,3 +166,109 @@ def test_astar_paths_are_as_short_as_brute_force_bfs(size: int) -> None:
             steps += 1
             assert not truncated
         assert steps == shortest
+
+
+def test_door_opens_on_pickup_needs_no_toggle() -> None:
+    s = hand_grid()
+    transition(s, np.array([RIGHT]), door_opens_on_pickup=True)
+    assert s.layout[0, 2, 3] == DOOR_LOCKED  # standing on the key is not enough
+    transition(s, np.array([PICKUP]), door_opens_on_pickup=True)
+    assert s.has_key[0] and s.layout[0, 2, 3] == DOOR_OPEN and render(s)[0, 2, 3] == DOOR_OPEN
+    reached = False
+    for a in (DOWN, DOWN, RIGHT, RIGHT, RIGHT, RIGHT, DOWN, DOWN, DOWN):
+        reached = bool(transition(s, np.array([a]), door_opens_on_pickup=True)[0])
+    assert reached and tuple(s.agent[0]) == (5, 5)
+    # Our task keeps the door locked after the pickup.
+    s = hand_grid()
+    for a in (RIGHT, PICKUP):
+        transition(s, np.array([a]))
+    assert s.has_key[0] and s.layout[0, 2, 3] == DOOR_LOCKED
+
+
+def test_reference_ids_and_step_limit_options() -> None:
+    from bcgail.config import TrainConfig
+    from bcgail.envs.keydoor import keydoor_kwargs, keydoor_size
+
+    assert KeyDoorVectorEnv(2, 8).max_steps == 64 and max_steps_for(8, 10) == 80
+    assert KeyDoorVectorEnv(2, 8, max_steps_factor=10).max_steps == 80
+    assert gym.make("KeyDoor-v0", size=12, max_steps_factor=10).unwrapped.max_steps == 120
+    assert keydoor_kwargs("KeyDoorRef-12x12-v0") == {
+        "size": 12, "door_opens_on_pickup": True, "max_steps_factor": 10}
+    assert keydoor_kwargs("KeyDoor-8x8-v0") == {
+        "size": 8, "door_opens_on_pickup": False, "max_steps_factor": 8}
+    assert keydoor_kwargs("Hopper-v5") is None and keydoor_size("KeyDoorRef-10x10-v0") == 10
+    vec = make_vec_env("KeyDoorRef-8x8-v0", 3, seed=0)
+    assert isinstance(vec, KeyDoorVectorEnv)
+    assert vec.door_opens_on_pickup and vec.max_steps == 80
+    # The grid's defaults apply to the reference ids too.
+    config = TrainConfig.for_env("KeyDoorRef-8x8-v0", algo="gail")
+    assert config.encoder == "conv" and config.critic == "wasserstein"
+    # A do-nothing action (pick up, off the key) runs into the limit at exactly 10 N.
+    env = gym.make("KeyDoorRef-8x8-v0")
+    env.reset(seed=0)
+    steps, truncated = 0, False
+    while not truncated:
+        _, _, terminated, truncated, _ = env.step(PICKUP if steps else UP)
+        steps += 1
+        assert not terminated
+    assert steps == 80
+    for bad in ({"max_steps_factor": 0}, {"max_steps_factor": 2.5},
+                {"max_steps": 50, "max_steps_factor": 10}):
+        with pytest.raises(ValueError, match="max_steps"):
+            KeyDoorVectorEnv(1, 8, **bad)
+
+
+def test_reference_vector_env_matches_single_envs() -> None:
+    n = 4
+    vec = make_vec_env("KeyDoorRef-8x8-v0", n, seed=0)
+    singles = [gym.make("KeyDoorRef-8x8-v0").unwrapped for _ in range(n)]
+    obs, _ = vec.reset(seed=5)
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(env.reset(seed=5 + i)[0], obs[i])
+    expert = [AStarExpert(door_opens_on_pickup=True) for _ in range(n)]
+    rng, solved = np.random.default_rng(1), 0
+    for _ in range(200):
+        act = np.array([expert[i](obs[i]) if i < 2 else rng.integers(6) for i in range(n)])
+        obs, rew, term, trunc, info = vec.step(act)
+        for i, env in enumerate(singles):
+            o, r, te, tr, _ = env.step(int(act[i]))
+            assert (r, te, tr) == (rew[i], term[i], trunc[i])
+            if te or tr:
+                o, _ = env.reset()
+            np.testing.assert_array_equal(o, obs[i])
+        solved += int(term[:2].sum())
+    assert solved > 5
+
+
+@pytest.mark.parametrize("size", [6, 8, 10, 12])
+def test_astar_solves_the_reference_task_without_toggling(size: int) -> None:
+    env = gym.make("KeyDoor-v0", size=size, door_opens_on_pickup=True, max_steps_factor=10)
+    expert = AStarExpert(door_opens_on_pickup=True)
+    for ep in range(150):
+        obs, _ = env.reset(seed=ep)
+        actions = []
+        for _ in range(max_steps_for(size, 10)):
+            actions.append(expert(obs))
+            obs, reward, terminated, truncated, _ = env.step(actions[-1])
+            if terminated or truncated:
+                break
+        assert terminated and reward == 1.0, f"episode {ep} not solved"
+        assert TOGGLE not in actions and actions.count(PICKUP) == 1
+
+
+@pytest.mark.parametrize("size", [6, 7])
+def test_astar_reference_paths_are_as_short_as_brute_force_bfs(size: int) -> None:
+    env = gym.make("KeyDoor-v0", size=size, door_opens_on_pickup=True).unwrapped
+    saved = 0
+    for ep in range(60):
+        obs, _ = env.reset(seed=2000 + ep)
+        shortest = bfs_length(env.state.copy(), door_opens_on_pickup=True)
+        # One action fewer than our task's shortest path: no toggle.
+        saved += bfs_length(env.state.copy()) - shortest
+        expert, steps, terminated = AStarExpert.for_env("KeyDoorRef-8x8-v0"), 0, False
+        while not terminated:
+            obs, _, terminated, truncated, _ = env.step(expert(obs))
+            steps += 1
+            assert not truncated
+        assert steps == shortest
+    assert saved >= 60

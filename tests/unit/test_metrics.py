@@ -15,9 +15,12 @@ def test_logger_writes_rows_and_steps_to_reach(tmp_path: Path) -> None:
     rows = read_metrics(tmp_path / "metrics.csv")
     assert list(rows[0]) == COLUMNS
     assert [r["episode_return"] for r in rows] == ["10.0", "", "95.0", "80.0"]
-    assert steps_to_reach(rows, 90.0) == 300
-    assert steps_to_reach(rows, 10.0) == 100
-    assert steps_to_reach(rows, 100.0) is None
+    steps = np.array([int(r["env_steps"]) for r in rows])
+    curve = np.array([float(r["episode_return"] or "nan") for r in rows])
+    assert steps_to_reach(steps, curve, 90.0) == 300
+    assert steps_to_reach(steps, curve, 10.0) == 100
+    assert steps_to_reach(steps, curve, 100.0) is None  # the missing return never counts
+    assert steps_to_reach(steps, np.full(4, np.nan), -1e9) is None
 
 
 def test_report_curve_counts_each_episode_once_and_waits_for_a_full_window() -> None:

@@ -130,3 +130,30 @@ def test_iqm_intervals_are_reproducible() -> None:
     assert first["b"] == (0.5, 0.5, 0.5)
     low, high = first["a"][1], first["a"][2]
     assert low < first["a"][0] < high
+
+
+def test_method_colours_are_fixed_and_red_is_reds() -> None:
+    from bcgail.report import METHOD_COLOURS, method_colour, steps_label
+
+    assert method_colour("red") == "#d62728" and method_colour("gail") != "#d62728"
+    assert method_colour("bc-gail") == METHOD_COLOURS["bc-gail"] == "#0033cc"
+    # A suite's own label gets the same colour in every report, and never RED's.
+    assert method_colour("trained-alpha-0.5") == method_colour("trained-alpha-0.5")
+    assert method_colour("trained-alpha-0.5") not in METHOD_COLOURS.values()
+    assert [steps_label(x) for x in (0, 500, 100_000, 1_000_000, 1_500_000)] == \
+        ["0", "500", "100k", "1M", "1.5M"]
+
+
+def test_report_writes_png_and_svg_figures_and_profiles(tmp_path: Path) -> None:
+    from bcgail.report import write_report
+
+    root = _suite_dir(tmp_path / "s", "s", {"Hopper-v5/gail/seed0": 40.0,
+                                            "Hopper-v5/gail/seed1": 60.0,
+                                            "Hopper-v5/bc-gail/seed0": 80.0})
+    report = write_report(root, per_seed=True)
+    names = {p.name for p in root.iterdir()}
+    assert {"curves-Hopper-v5.png", "curves-Hopper-v5.svg", "profiles.png",
+            "profiles.svg"} <= names
+    text = report.read_text()
+    assert "thin lines: each seed; thick: their mean" in text
+    assert "![profiles](profiles.png)" in text

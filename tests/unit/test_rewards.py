@@ -95,6 +95,27 @@ def test_gail_reward_is_softplus_of_the_logit() -> None:
 @pytest.mark.parametrize("discrete", [False, True])
 def test_discrete_actions_are_one_hot(discrete: bool) -> None:
     disc = GAILDiscriminator(2, 3, discrete, DiscriminatorConfig(), torch.Generator())
-    acts = np.array([0, 2, 1]) if discrete else np.zeros((3, 3), np.float32)
-    out = disc.logits(Pairs(np.zeros((3, 2), np.float32), acts))
-    assert out.shape == (3,)
+    obs = np.array([[0.5, -1.0], [2.0, 0.0], [0.0, 3.0]], np.float32)
+    acts = np.array([0, 2, 1]) if discrete else np.array([[0.1, 0.2, 0.3]] * 3, np.float32)
+    x = disc._inputs(Pairs(obs, acts))
+    # What the net reads: the state, then the action (one column per action if discrete).
+    np.testing.assert_array_equal(x[:, :2].numpy(), obs)
+    expected = np.eye(3, dtype=np.float32)[[0, 2, 1]] if discrete else acts
+    np.testing.assert_array_equal(x[:, 2:].numpy(), expected)
+    assert disc.net[0].in_features == 5
+    assert disc.logits(Pairs(obs, acts)).shape == (3,)
+
+
+def test_discriminator_tells_expert_from_policy_pairs() -> None:
+    # Expert states around +1, the policy's around -1: after training both accuracies
+    # are far above chance (a constant discriminator scores 1 on one side, 0 on the other).
+    rng = np.random.default_rng(0)
+    expert = Pairs((rng.normal(size=(256, 2)) + 1).astype(np.float32),
+                   np.zeros((256, 1), np.float32))
+    policy = Pairs((rng.normal(size=(256, 2)) - 1).astype(np.float32),
+                   np.zeros((256, 1), np.float32))
+    torch.manual_seed(0)  # the net's initial weights come from torch's global generator
+    disc = GAILDiscriminator(2, 1, False, DiscriminatorConfig(warmup_epochs=20),
+                             torch.Generator().manual_seed(0))
+    metrics = disc.update(policy, expert, iteration=0)
+    assert metrics["disc_acc_expert"] > 0.8 and metrics["disc_acc_policy"] > 0.8, metrics

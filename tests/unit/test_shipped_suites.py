@@ -12,7 +12,8 @@ SHIPPED = sorted(p.stem for p in SUITES_DIR.glob("*.toml"))
 
 
 def test_the_documented_suites_are_shipped() -> None:
-    for name in ("paper-mujoco", "mujoco-lite", "ablation-alpha", "frozen-discriminator",
+    for name in ("paper-mujoco", "paper-mujoco-controls", "mujoco-lite", "ablation-alpha",
+                 "frozen-discriminator",
                  "ablation-alpha-lite", "frozen-discriminator-lite", "keydoor",
                  "keydoor-lite", "tiny"):
         assert name in SHIPPED
@@ -32,4 +33,26 @@ def test_lite_ablation_differs_from_the_full_one_only_in_steps(name: str) -> Non
     assert full.keys() == lite.keys()
     for key, config in full.items():
         assert config.steps == 1_000_000 and lite[key].steps == 300_000
-        assert dataclasses.replace(config, steps=300_000) == lite[key]
+        # The lite run keeps the full run's schedule: it is that run's first 300k steps.
+        assert dataclasses.replace(config, steps=300_000, lr_horizon=1_000_000) == lite[key]
+
+
+def test_mujoco_lite_runs_are_prefixes_of_the_paper_runs() -> None:
+    paper = {r.key: r.config for r in load_suite("paper-mujoco").runs}
+    lite = {r.key: r.config for r in load_suite("mujoco-lite").runs}
+    assert paper.keys() == lite.keys() and len(paper) == 90
+    for key, config in paper.items():
+        assert lite[key].steps == 300_000 and lite[key].lr_horizon == config.steps
+        assert dataclasses.replace(lite[key], steps=config.steps, lr_horizon=None) == config
+
+
+def test_controls_suite_holds_the_authors_behaviours() -> None:
+    runs = load_suite("paper-mujoco-controls").runs
+    assert {(r.task, r.method) for r in runs} == {
+        (t, m) for t in ("Hopper-v5", "Walker2d-v5")
+        for m in ("untrained-gail", "bc-pretrain-gail-raw")}
+    for r in runs:
+        if r.method == "untrained-gail":
+            assert r.config.algo == "gail" and r.config.frozen_discriminator
+        else:
+            assert r.config.algo == "bc-pretrain-gail" and r.config.pretrain_obs == "raw"

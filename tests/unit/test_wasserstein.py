@@ -5,31 +5,19 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from bcgail.envs.keydoor import KeyDoorVectorEnv
 from bcgail.nets.agent import Agent
 from bcgail.nets.policy import ActorCritic, obs_categories
 from bcgail.rewards.base import Pairs
 from bcgail.rewards.gail import DiscriminatorConfig
 from bcgail.rewards.wasserstein import WassersteinCritic
-from bcgail.envs.keydoor import KeyDoorVectorEnv
+from tests.conftest import assert_snapshot_matches
 
 
 def grid_pairs(n: int, seed: int, action: int) -> Pairs:
     rng = np.random.default_rng(seed)
     obs = rng.integers(0, 9, size=(n, 16)).astype(np.float32)
     return Pairs(obs, np.full(n, action, dtype=np.int64), obs)
-
-
-def assert_snapshot_matches(agent: Agent, obs: np.ndarray) -> tuple:
-    """The rollout snapshot's log-probabilities and values equal the torch policy's;
-    returns the snapshot, its sampled actions and their log-probabilities."""
-    snap = agent.policy.snapshot()
-    actions, logp = snap.act(obs, np.random.default_rng(1))
-    with torch.no_grad():
-        lp, _ = agent.policy.log_prob_entropy(torch.from_numpy(obs), torch.from_numpy(actions))
-        values = agent.policy.value(torch.from_numpy(obs)).numpy()
-    np.testing.assert_allclose(logp, lp.numpy(), atol=1e-5)
-    np.testing.assert_allclose(snap.value(obs), values, atol=1e-5)
-    return snap, actions, logp
 
 
 def test_critic_loss_sign_and_centred_reward() -> None:
@@ -69,3 +57,18 @@ def test_one_hot_input_is_what_the_first_layer_sees() -> None:
     encoded = policy.encode(x)
     assert encoded.shape == (1, 20) and encoded.sum() == 4
     assert encoded[0, 0] == 1 and encoded[0, 5 + 4] == 1 and encoded[0, 10 + 2] == 1
+
+
+def test_summary_reports_without_moving_the_centre() -> None:
+    torch.manual_seed(0)  # the net's initial weights come from torch's global generator
+    critic = WassersteinCritic(16, 6, True, DiscriminatorConfig(hidden=16, epochs=5,
+                                                                warmup_iterations=0),
+                               torch.Generator().manual_seed(0), obs_categories=9)
+    expert, policy = grid_pairs(256, 0, action=1), grid_pairs(256, 1, action=4)
+    metrics = critic.update(policy, expert, iteration=5)
+    before = critic.reward(policy, np.zeros(256))
+    # A summary on other pairs (all expert rows twice) reports, and changes nothing.
+    x_e = critic._inputs(expert)
+    other = critic.summary(x_e, x_e)
+    assert other["critic_gap"] == 0.0 and metrics["critic_gap"] != 0.0
+    np.testing.assert_array_equal(critic.reward(policy, np.zeros(256)), before)

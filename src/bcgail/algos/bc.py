@@ -10,7 +10,18 @@ import numpy as np
 import torch
 from torch import nn
 
+from bcgail.learners.base import linear_lr
+from bcgail.minibatches import minibatch_indices
 from bcgail.nets.policy import ActorCritic
+
+
+def policy_inputs(obs: np.ndarray) -> torch.Tensor:
+    """``obs`` as the policy's input tensor: float32, except uint8 images, which stay uint8
+    (no copy) and are scaled by the CNN per minibatch; the 20 CarRacing expert episodes
+    are 650 MB as uint8 and would be 2.6 GB as float32."""
+    if obs.dtype == np.uint8:
+        return torch.from_numpy(np.ascontiguousarray(obs))
+    return torch.as_tensor(obs, dtype=torch.float32)
 
 
 def bc_loss(policy: ActorCritic, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
@@ -23,12 +34,12 @@ class BCTerm:
     """The extra policy loss ``alpha * L_BC`` on a fresh expert minibatch per call.
 
     ``obs`` must already be normalised with the agent's filter (not updated by them).
-    The unweighted losses are accumulated for logging; read them with :meth:`pop_mean`.
+    The unweighted losses are accumulated for logging; read them with :meth:`metrics`.
     """
 
     def __init__(self, obs: np.ndarray, actions: np.ndarray, alpha: float, batch_size: int,
                  generator: torch.Generator) -> None:
-        self.obs = torch.as_tensor(obs, dtype=torch.float32)
+        self.obs = policy_inputs(obs)
         self.actions = torch.as_tensor(actions)
         self.alpha, self.batch_size, self.generator = alpha, batch_size, generator
         self._sum = torch.zeros(())
@@ -41,11 +52,11 @@ class BCTerm:
         self._count += 1
         return self.alpha * loss
 
-    def pop_mean(self) -> float:
-        """Mean unweighted BC loss since the last call."""
+    def metrics(self) -> dict[str, float]:
+        """``{"bc_loss": mean unweighted BC loss since the last call}``, then reset."""
         mean = float(self._sum) / max(self._count, 1)
         self._sum, self._count = torch.zeros(()), 0
-        return mean
+        return {"bc_loss": mean}
 
 
 @dataclass
@@ -89,19 +100,16 @@ def train_bc(policy: ActorCritic, obs: np.ndarray, actions: np.ndarray, train_ro
     ``epochs``. The learning rate decays linearly to 0 over ``epochs``. Returns one record
     per epoch (``epoch``, ``train_loss``, ``val_loss``).
     """
-    x = torch.as_tensor(obs, dtype=torch.float32)
+    x = policy_inputs(obs)
     y = torch.as_tensor(actions)
     x_tr, y_tr, x_val, y_val = x[train_rows], y[train_rows], x[val_rows], y[val_rows]
     opt = torch.optim.Adam(policy.parameters(), lr=config.lr)
     best, best_state, prev, rises = float("inf"), copy.deepcopy(policy.state_dict()), None, 0
     history: list[dict[str, float]] = []
     for epoch in range(config.epochs):
-        for group in opt.param_groups:
-            group["lr"] = config.lr * (1 - epoch / config.epochs)
-        perm = torch.randperm(len(x_tr), generator=generator)
+        linear_lr(opt, config.lr, epoch / config.epochs)
         total, batches = torch.zeros(()), 0
-        for start in range(0, len(x_tr), config.batch_size):
-            idx = perm[start:start + config.batch_size]
+        for idx in minibatch_indices(len(x_tr), config.batch_size, generator):
             loss = bc_loss(policy, x_tr[idx], y_tr[idx])
             opt.zero_grad(set_to_none=True)
             loss.backward()

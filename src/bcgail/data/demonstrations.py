@@ -14,7 +14,15 @@ Keys (``T`` transitions, ``E`` episodes):
   ``version`` (1), ``env_id``, ``observation_space`` / ``action_space`` (``{"type": "Box",
   "shape": [...]}`` or ``{"type": "Discrete", "n": k}``), ``source`` (how it was made),
   and optionally ``expert_return`` / ``random_return`` (``{"mean", "std", "episodes"}``),
-  the anchors of the expert-normalised score.
+  the anchors of the expert-normalised score, and ``random_gaussian_return`` (same
+  shape), the untrained Gaussian policy that the paper's Random row measures.
+
+Pixel envs whose observation is a stack of the last ``k`` uint8 frames (CarRacingFast-v0:
+``(4, 96, 96)``) store one frame per transition instead: metadata ``frame_stack`` is
+``k`` and ``observations`` is uint8 ``(T, H, W)``, the newest frame of each observation.
+Loading rebuilds the uint8 stacks ``(T, k, H, W)`` episode by episode, the slots before an
+episode's first frame zero, as the env stacks them (:func:`stack_frames`); in memory the
+observations are those stacks.
 
 Files are read with ``allow_pickle=False``: loading one can never run code.
 """
@@ -110,6 +118,7 @@ class Demonstrations:
             "terminated_episodes": int(self.episode_terminated.sum()),
             "expert_return": self.metadata.get("expert_return"),
             "random_return": self.metadata.get("random_return"),
+            "random_gaussian_return": self.metadata.get("random_gaussian_return"),
             "source": self.metadata.get("source"),
         }
 
@@ -127,12 +136,19 @@ def validate(demos: Demonstrations, where: str = "demonstrations") -> None:
         raise bad(f"format version {meta.get('version')!r} is not supported (expected {VERSION})")
     if not isinstance(meta.get("env_id"), str):
         raise bad("metadata has no env_id")
-    if obs.dtype != np.float32 or obs.ndim < 2:
+    stack = meta.get("frame_stack")
+    if stack is not None:
+        if (not isinstance(stack, int) or isinstance(stack, bool) or obs.dtype != np.uint8
+                or obs.ndim != 4 or obs.shape[1] != stack):
+            raise bad(f"frame-stacked observations must be uint8 (T, {stack}, H, W), got "
+                      f"{obs.dtype} {obs.shape}")
+    elif obs.dtype != np.float32 or obs.ndim < 2:
         raise bad(f"observations must be float32 with shape (T, ...), got {obs.dtype} {obs.shape}")
     discrete = demos.discrete
     if discrete:
         if act.dtype != np.int64 or act.ndim != 1:
-            raise bad(f"discrete actions must be int64 with shape (T,), got {act.dtype} {act.shape}")
+            raise bad(f"discrete actions must be int64 with shape (T,), got {act.dtype} "
+                      f"{act.shape}")
     elif act.dtype != np.float32 or act.ndim != 2:
         raise bad(f"actions must be float32 with shape (T, act_dim), got {act.dtype} {act.shape}")
     if len(obs) != len(act):
@@ -151,7 +167,8 @@ def validate(demos: Demonstrations, where: str = "demonstrations") -> None:
             raise bad(f"{key} must be {np.dtype(dtype).name} with shape {lengths.shape}, "
                       f"got {arr.dtype} {arr.shape}")
     for key in ("observations", "actions", "episode_returns"):
-        if not np.isfinite(getattr(demos, key)).all():
+        arr = getattr(demos, key)
+        if arr.dtype.kind == "f" and not np.isfinite(arr).all():  # integers are finite
             raise bad(f"{key} contains NaN or infinite values")
     obs_space, act_space = meta.get("observation_space", {}), meta.get("action_space", {})
     if obs_space.get("type") != "Box" or list(obs_space.get("shape", [])) != list(obs.shape[1:]):
@@ -171,6 +188,11 @@ def check_fits_env(demos: Demonstrations, env_id: str, observation_space: gym.Sp
         raise UserError(f"the demonstrations are for {demos.metadata['env_id']}, not {env_id}; "
                         f"pass --env {demos.metadata['env_id']} or demos made for {env_id}")
     want_obs, want_act = describe_space(observation_space), describe_space(action_space)
+    pixels = np.dtype(getattr(observation_space, "dtype", None) or np.float32) == np.uint8
+    if pixels != (demos.observations.dtype == np.uint8):
+        raise UserError(f"demonstration observations are {demos.observations.dtype} but "
+                        f"{env_id} observes {observation_space.dtype}; use demos collected "
+                        f"on {env_id}")
     if demos.metadata["observation_space"] != want_obs:
         raise UserError(f"demonstration observations {demos.metadata['observation_space']} do "
                         f"not fit {env_id}'s {want_obs}; use demos collected on {env_id}")
@@ -185,10 +207,13 @@ def save_demos(demos: Demonstrations, path: str | Path) -> None:
     demos = Demonstrations(demos.observations, demos.actions, demos.episode_lengths,
                            demos.episode_returns, demos.episode_terminated, meta)
     validate(demos, str(path))
+    arrays = {k: getattr(demos, k) for k in ARRAY_KEYS}
+    if meta.get("frame_stack") is not None:
+        arrays["observations"] = newest_frames(demos, str(path))
 
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as f:
-            np.savez_compressed(f, **{k: getattr(demos, k) for k in ARRAY_KEYS},
+            np.savez_compressed(f, **arrays,
                                 metadata=np.array(json.dumps(meta, sort_keys=True)))
 
     write_atomic(path, write)
@@ -233,6 +258,53 @@ def load_demos(path: str | Path) -> Demonstrations:
         raise UserError(f"{path}: metadata is not valid JSON ({exc}); re-create the file") from None
     if not isinstance(meta, dict):
         raise UserError(f"{path}: metadata must be a JSON object; re-create the file")
+    if meta.get("frame_stack") is not None:
+        arrays["observations"] = _stacks_from_file(arrays, meta["frame_stack"], path)
     demos = Demonstrations(**arrays, metadata=meta)
     validate(demos, str(path))
     return demos
+
+
+def stack_frames(frames: np.ndarray, lengths: np.ndarray, k: int) -> np.ndarray:
+    """The ``k``-frame stacks ``(T, k, H, W)`` of single frames ``(T, H, W)`` split into
+    episodes of ``lengths``: row ``t`` holds frames ``t - k + 1 .. t`` of its episode,
+    oldest first, zero where they would fall before the episode's start."""
+    out = np.zeros((len(frames), k, *frames.shape[1:]), frames.dtype)
+    start = 0
+    for n in lengths:
+        ep = frames[start:start + n]
+        for slot in range(k):
+            lag = k - 1 - slot  # slot k - 1 is the newest frame
+            out[start + lag:start + n, slot] = ep[:n - lag] if lag < n else ep[:0]
+        start += n
+    return out
+
+
+def newest_frames(demos: Demonstrations, where: str = "demonstrations") -> np.ndarray:
+    """The newest frame of each frame-stacked observation, ``(T, H, W)``, after checking
+    that the stacks are exactly what :func:`stack_frames` rebuilds from them (so that a
+    saved file loads back as it was)."""
+    frames = np.ascontiguousarray(demos.observations[:, -1])
+    k = demos.observations.shape[1]
+    if not np.array_equal(stack_frames(frames, demos.episode_lengths, k), demos.observations):
+        raise UserError(f"{where}: the observations are not stacks of consecutive frames "
+                        f"of their episodes (zero before each episode's start); record them "
+                        f"from the env with `bcgail demos collect`")
+    return frames
+
+
+def _stacks_from_file(arrays: dict[str, np.ndarray], stack: Any, path: Path) -> np.ndarray:
+    """The stacks of a file's stored frames; :class:`UserError` when they cannot be built."""
+    frames, lengths = arrays["observations"], arrays["episode_lengths"]
+    if not isinstance(stack, int) or isinstance(stack, bool) or not 1 <= stack <= 64:
+        raise UserError(f"{path}: frame_stack must be an integer from 1 to 64, got {stack!r}; "
+                        "re-create the file with `bcgail demos collect`")
+    if frames.dtype != np.uint8 or frames.ndim != 3:
+        raise UserError(f"{path}: frame-stacked demos must store uint8 frames (T, H, W), got "
+                        f"{frames.dtype} {frames.shape}; re-create the file with "
+                        "`bcgail demos collect`")
+    if (lengths.dtype != np.int64 or lengths.ndim != 1 or (lengths < 1).any()
+            or int(lengths.sum()) != len(frames)):
+        raise UserError(f"{path}: episode_lengths do not split the {len(frames)} frames into "
+                        "episodes; re-create the file with `bcgail demos collect`")
+    return stack_frames(frames, lengths, stack)

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import gymnasium as gym
-from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
+from gymnasium.vector import VectorEnv
 
+from bcgail.envs.local import local_vec_env
+from bcgail.envs.parallel import ParallelVectorEnv, check_env_workers
 from bcgail.errors import UserError
 
 
@@ -31,26 +33,12 @@ def make_env(env_id: str, seed: int | None = None) -> gym.Env:
     return env
 
 
-def local_vec_env(env_id: str, n: int, lean: bool = True) -> VectorEnv:
-    """``n`` copies stepped in this process: the lean locomotion env where it exists
-    (same results, about twice the speed), else gymnasium's ``SyncVectorEnv``."""
-    from bcgail.envs.keydoor import KeyDoorVectorEnv, keydoor_size
-    from bcgail.envs.locomotion import TASKS, LocomotionVectorEnv
-
-    size = keydoor_size(env_id)
-    if size is not None:
-        return KeyDoorVectorEnv(n, size)  # batched NumPy grids, no per-env objects
-    if lean and env_id in TASKS:
-        return LocomotionVectorEnv(env_id, n)
-    return SyncVectorEnv([lambda: gym.make(env_id) for _ in range(n)],
-                         autoreset_mode=AutoresetMode.SAME_STEP)
-
-
 def make_vec_env(env_id: str, n: int, seed: int, workers: int = 0,
                  lean: bool = True) -> VectorEnv:
     """``n`` copies of ``env_id``, reset in the same step that ends an episode.
 
-    ``workers = 0`` steps them in this process; ``workers = k > 0`` splits them into
+    ``workers = 0`` steps them in this process (:func:`bcgail.envs.local.local_vec_env`);
+    ``workers = k`` with ``0 < k < n`` splits them into
     ``k + 1`` blocks, one stepped here while ``k`` subprocesses step the others
     (:class:`bcgail.envs.parallel.ParallelVectorEnv`), which pays when a step of the
     simulator costs more than the pipe round trip, as MuJoCo's does. ``lean`` picks
@@ -63,14 +51,9 @@ def make_vec_env(env_id: str, n: int, seed: int, workers: int = 0,
     to bootstrap the value at a time-limit truncation.
     """
     check_env_id(env_id)
-    if workers <= 0:
-        envs: VectorEnv = local_vec_env(env_id, n, lean)
-    else:
-        if workers >= n:
-            raise UserError(f"--env-workers must be less than --n-envs ({n}), got {workers}")
-        from bcgail.envs.parallel import ParallelVectorEnv
-
-        envs = ParallelVectorEnv(env_id, n, workers, lean)
+    check_env_workers(workers, n)
+    envs: VectorEnv = (local_vec_env(env_id, n, lean) if workers == 0
+                       else ParallelVectorEnv(env_id, n, workers, lean))
     # Not reset here: the first reset (by the rollout collector) takes the seed.
     envs.action_space.seed(seed)
     return envs

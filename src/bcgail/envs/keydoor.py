@@ -16,6 +16,13 @@ agent must pick up the key, open the door and step onto the goal.
   ``6 * N`` (two room crossings for the key and the door, one for the goal), so the limit
   never cuts an expert short.
 
+Two options give the reference task of Sukhbaatar et al. 2018 (tesatory/hsp), which the
+paper's grid world extends: ``door_opens_on_pickup=True`` opens the door the moment the
+key is picked up (no toggle needed; toggle then does nothing), and ``max_steps_factor=10``
+sets the limit to ``10 * N`` (80 steps at 8x8). ``KeyDoorRef-8x8-v0``, ``-10x10-``,
+``-12x12-`` register both; any combination is ``gym.make("KeyDoor-v0", size=N,
+door_opens_on_pickup=..., max_steps_factor=...)``.
+
 :class:`KeyDoorVectorEnv` steps ``n`` grids in one batched NumPy step behind gymnasium's
 ``VectorEnv`` API, auto-resetting in the step that ends an episode (the last observation
 goes to ``info["final_obs"]``). :class:`KeyDoorEnv` is the single-env gymnasium ``Env``,
@@ -33,6 +40,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from bcgail.envs.autoreset import final_obs_info
+
 # Object ids of the observation grid.
 EMPTY, WALL, DOOR_LOCKED, DOOR_OPEN, KEY, GOAL, AGENT, AGENT_WITH_KEY, AGENT_ON_KEY = range(9)
 OBJECTS = ("empty", "wall", "door_locked", "door_open", "key", "goal", "agent",
@@ -41,11 +50,14 @@ UP, DOWN, LEFT, RIGHT, PICKUP, TOGGLE = range(6)
 ACTIONS = ("up", "down", "left", "right", "pickup", "toggle")
 MOVES = np.array([[-1, 0], [1, 0], [0, -1], [0, 1]], dtype=np.int64)
 MIN_SIZE = 6
+# Episode step limit in units of the grid size: ours; the reference task uses 10.
+MAX_STEPS_FACTOR = 8
+REFERENCE_MAX_STEPS_FACTOR = 10
 
 
-def max_steps_for(size: int) -> int:
-    """The episode step limit of a ``size x size`` grid."""
-    return 8 * size
+def max_steps_for(size: int, factor: int = MAX_STEPS_FACTOR) -> int:
+    """The episode step limit of a ``size x size`` grid: ``factor * size``."""
+    return factor * size
 
 
 @dataclass
@@ -120,8 +132,12 @@ def render(state: KeyDoorState, rows: np.ndarray | None = None) -> np.ndarray:
     return obs
 
 
-def transition(state: KeyDoorState, actions: np.ndarray) -> np.ndarray:
-    """Apply ``actions`` to every grid in place; return whether each reached the goal."""
+def transition(state: KeyDoorState, actions: np.ndarray, door_opens_on_pickup: bool = False
+               ) -> np.ndarray:
+    """Apply ``actions`` to every grid in place; return whether each reached the goal.
+
+    ``door_opens_on_pickup``: picking up the key also opens the door (the reference task).
+    """
     n, size = len(state.agent), state.layout.shape[1]
     rows = np.arange(n)
     actions = np.asarray(actions, dtype=np.int64)
@@ -136,6 +152,9 @@ def transition(state: KeyDoorState, actions: np.ndarray) -> np.ndarray:
     pick = (actions == PICKUP) & ~state.has_key & np.all(state.agent == state.key, axis=1)
     state.has_key[pick] = True
     state.key[pick] = -1
+    if door_opens_on_pickup:
+        idx = rows[pick]
+        state.layout[idx, state.door[idx, 0], state.door[idx, 1]] = DOOR_OPEN
     near_door = np.abs(state.agent - state.door).sum(axis=1) == 1
     locked = state.layout[rows, state.door[:, 0], state.door[:, 1]] == DOOR_LOCKED
     toggle = (actions == TOGGLE) & state.has_key & near_door & locked
@@ -152,6 +171,20 @@ def check_size(size: int) -> int:
     return int(size)
 
 
+def check_max_steps(size: int, max_steps: int | None, factor: int) -> int:
+    """The step limit from an explicit ``max_steps`` or ``factor * size``; ValueError for
+    a non-positive value or for both given (they would contradict each other)."""
+    if int(factor) != factor or factor < 1:
+        raise ValueError(f"Key-Door max_steps_factor must be a positive integer, got {factor}")
+    if max_steps is None:
+        return max_steps_for(size, int(factor))
+    if factor != MAX_STEPS_FACTOR:
+        raise ValueError("pass either max_steps or max_steps_factor, not both")
+    if int(max_steps) != max_steps or max_steps < 1:
+        raise ValueError(f"Key-Door max_steps must be a positive integer, got {max_steps}")
+    return int(max_steps)
+
+
 def _spaces(size: int) -> tuple[spaces.Box, spaces.Discrete]:
     obs = spaces.Box(0, len(OBJECTS) - 1, shape=(size, size), dtype=np.int8)
     return obs, spaces.Discrete(len(ACTIONS))
@@ -162,11 +195,15 @@ class KeyDoorVectorEnv(VectorEnv):
 
     ``reset(seed=s)`` gives env ``i`` its own generator seeded ``s + i`` (as
     ``SyncVectorEnv`` seeds its envs), which also draws that env's later episodes.
+    ``door_opens_on_pickup`` and ``max_steps_factor`` as in the module docstring.
     """
 
-    def __init__(self, n: int, size: int = 8, max_steps: int | None = None) -> None:
+    def __init__(self, n: int, size: int = 8, max_steps: int | None = None,
+                 door_opens_on_pickup: bool = False,
+                 max_steps_factor: int = MAX_STEPS_FACTOR) -> None:
         self.size = check_size(size)
-        self.max_steps = max_steps_for(self.size) if max_steps is None else int(max_steps)
+        self.max_steps = check_max_steps(self.size, max_steps, max_steps_factor)
+        self.door_opens_on_pickup = bool(door_opens_on_pickup)
         self.num_envs = n
         self.single_observation_space, self.single_action_space = _spaces(self.size)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
@@ -188,20 +225,17 @@ class KeyDoorVectorEnv(VectorEnv):
 
     def step(self, actions: np.ndarray) -> tuple[Any, ...]:
         """One step of every env; ended episodes restart at once."""
-        reached = transition(self.state, actions)
+        reached = transition(self.state, actions, self.door_opens_on_pickup)
         obs = render(self.state)
         reward = reached.astype(np.float64)
         truncated = ~reached & (self.state.steps >= self.max_steps)
         done = reached | truncated
-        info: dict[str, Any] = {}
-        if done.any():
-            final = np.empty(self.num_envs, dtype=object)
-            ended = np.flatnonzero(done)
+        ended = np.flatnonzero(done)
+        info = final_obs_info({int(i): obs[i].copy() for i in ended}, self.num_envs)
+        if len(ended):
             for i in ended:
-                final[i] = obs[i].copy()
                 sample_episode(self.state, i, self.rngs[i])
             obs[ended] = render(self.state, ended)  # only the grids that restarted
-            info = {"final_obs": final, "_final_obs": done}
         return obs, reward, reached, truncated, info
 
 
@@ -211,9 +245,11 @@ class KeyDoorEnv(gym.Env):
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
 
     def __init__(self, size: int = 8, max_steps: int | None = None,
-                 render_mode: str | None = None) -> None:
+                 render_mode: str | None = None, door_opens_on_pickup: bool = False,
+                 max_steps_factor: int = MAX_STEPS_FACTOR) -> None:
         self.size = check_size(size)
-        self.max_steps = max_steps_for(self.size) if max_steps is None else int(max_steps)
+        self.max_steps = check_max_steps(self.size, max_steps, max_steps_factor)
+        self.door_opens_on_pickup = bool(door_opens_on_pickup)
         self.observation_space, self.action_space = _spaces(self.size)
         self.render_mode = render_mode
         self.state = KeyDoorState.empty(1, self.size)
@@ -227,7 +263,8 @@ class KeyDoorEnv(gym.Env):
 
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Apply one action."""
-        reached = bool(transition(self.state, np.array([action]))[0])
+        reached = bool(transition(self.state, np.array([action]),
+                                  self.door_opens_on_pickup)[0])
         truncated = not reached and int(self.state.steps[0]) >= self.max_steps
         return render(self.state)[0], float(reached), reached, truncated, {}
 
@@ -240,15 +277,27 @@ class KeyDoorEnv(gym.Env):
         return "\n".join("".join(chars[v] for v in row) for row in render(self.state)[0])
 
 
-def keydoor_size(env_id: str) -> int | None:
-    """The grid size of a registered Key-Door id, or None for any other id."""
+def keydoor_kwargs(env_id: str) -> dict[str, Any] | None:
+    """The task options of a registered Key-Door id (``size``, ``door_opens_on_pickup``,
+    ``max_steps_factor``, with their defaults filled in), or None for any other id."""
     try:
         spec = gym.spec(env_id)
     except gym.error.Error:
         return None
     if spec.entry_point != f"{__name__}:KeyDoorEnv":
         return None
-    return int(spec.kwargs.get("size", 8))
+    kwargs = {"size": 8, "door_opens_on_pickup": False, "max_steps_factor": MAX_STEPS_FACTOR}
+    unknown = sorted(set(spec.kwargs) - set(kwargs) - {"max_steps", "render_mode"})
+    if unknown:
+        raise ValueError(f"{env_id}: unknown Key-Door options {unknown}")
+    kwargs.update({k: v for k, v in spec.kwargs.items() if k in kwargs})
+    return kwargs
+
+
+def keydoor_size(env_id: str) -> int | None:
+    """The grid size of a registered Key-Door id, or None for any other id."""
+    kwargs = keydoor_kwargs(env_id)
+    return None if kwargs is None else int(kwargs["size"])
 
 
 def register() -> None:
@@ -257,5 +306,11 @@ def register() -> None:
         name = f"KeyDoor-{size}x{size}-v0"
         if name not in gym.registry:
             gym.register(name, entry_point=f"{__name__}:KeyDoorEnv", kwargs={"size": size})
+        # The reference task (tesatory/hsp): the key opens the door, limit 10 N.
+        name = f"KeyDoorRef-{size}x{size}-v0"
+        if name not in gym.registry:
+            gym.register(name, entry_point=f"{__name__}:KeyDoorEnv",
+                         kwargs={"size": size, "door_opens_on_pickup": True,
+                                 "max_steps_factor": REFERENCE_MAX_STEPS_FACTOR})
     if "KeyDoor-v0" not in gym.registry:
         gym.register("KeyDoor-v0", entry_point=f"{__name__}:KeyDoorEnv", kwargs={"size": 8})

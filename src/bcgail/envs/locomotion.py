@@ -24,6 +24,8 @@ import mujoco
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from bcgail.envs.autoreset import final_obs_info
+
 
 @dataclass(frozen=True)
 class LocomotionTask:
@@ -128,15 +130,11 @@ class LocomotionVectorEnv(VectorEnv):
                       - ctrl_cost)
         self._elapsed += 1
         truncated = self._elapsed >= self.max_steps
-        info: dict[str, Any] = {}
-        done = terminated | truncated
-        if done.any():
-            final = np.empty(self.num_envs, dtype=object)
-            for i in np.flatnonzero(done):
-                final[i] = obs[i].copy()
-                obs[i], _ = self.envs[i].reset()
-                self._elapsed[i] = 0
-            info = {"final_obs": final, "_final_obs": done.copy()}
+        ended = np.flatnonzero(terminated | truncated)
+        info = final_obs_info({int(i): obs[i].copy() for i in ended}, self.num_envs)
+        for i in ended:
+            obs[i], _ = self.envs[i].reset()
+            self._elapsed[i] = 0
         return obs, reward, terminated, truncated, info
 
     def close(self, **kwargs: Any) -> None:

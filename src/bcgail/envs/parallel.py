@@ -19,24 +19,29 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from bcgail.envs.autoreset import ended_obs, final_obs_info
+from bcgail.envs.local import local_vec_env
+from bcgail.errors import UserError
 
-def _final_obs(info: dict) -> dict[int, np.ndarray] | None:
-    """The ``{env index: last observation}`` of episodes that ended in this step."""
-    if "_final_obs" not in info:
-        return None
-    return {int(i): info["final_obs"][i] for i in np.flatnonzero(info["_final_obs"])}
+
+def check_env_workers(workers: int, n_envs: int) -> None:
+    """Raise :class:`UserError` unless ``0 <= workers < n_envs``: this process steps a
+    block of envs too, so ``n_envs`` envs fill at most ``n_envs - 1`` workers."""
+    if workers < 0:
+        raise UserError(f"--env-workers must be 0 or more, got {workers}")
+    if workers >= n_envs:
+        raise UserError(f"--env-workers must be less than --n-envs ({n_envs}): this process "
+                        f"steps a block of envs too; got {workers}")
 
 
 def _worker(conn: Connection, env_id: str, n: int, lean: bool) -> None:
-    from bcgail.envs.factory import local_vec_env
-
     envs = local_vec_env(env_id, n, lean)
     try:
         while True:
             cmd, arg = conn.recv()
             if cmd == "step":
                 obs, rew, term, trunc, info = envs.step(arg)
-                conn.send((obs, rew, term, trunc, _final_obs(info)))
+                conn.send((obs, rew, term, trunc, ended_obs(info)))
             elif cmd == "reset":
                 conn.send(envs.reset(seed=arg)[0])
             elif cmd == "close":
@@ -50,10 +55,9 @@ class ParallelVectorEnv(VectorEnv):
     """``n`` envs in ``workers + 1`` blocks (sizes differ by at most one)."""
 
     def __init__(self, env_id: str, n: int, workers: int, lean: bool = True) -> None:
-        from bcgail.envs.factory import local_vec_env
-
-        if not 1 <= workers < n:
-            raise ValueError(f"need 1 <= workers < n, got workers={workers}, n={n}")
+        check_env_workers(workers, n)
+        if workers == 0:
+            raise ValueError("a ParallelVectorEnv needs a worker; use local_vec_env for none")
         sizes = [len(b) for b in np.array_split(np.arange(n), workers + 1)]
         self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int).tolist()
         self.sizes = sizes
@@ -88,16 +92,10 @@ class ParallelVectorEnv(VectorEnv):
         for start, size, conn in zip(self.starts[1:], self.sizes[1:], self._conns):
             conn.send(("step", actions[start:start + size]))
         obs, rew, term, trunc, info = self.local.step(actions[:self.sizes[0]])
-        parts = [(obs, rew, term, trunc, _final_obs(info))]
+        parts = [(obs, rew, term, trunc, ended_obs(info))]
         parts += [conn.recv() for conn in self._conns]
-        out_info: dict[str, Any] = {}
-        if any(p[4] for p in parts):
-            final = np.empty(self.num_envs, dtype=object)
-            mask = np.zeros(self.num_envs, bool)
-            for start, p in zip(self.starts, parts):
-                for i, o in (p[4] or {}).items():
-                    final[start + i], mask[start + i] = o, True
-            out_info = {"final_obs": final, "_final_obs": mask}
+        last = {start + i: o for start, p in zip(self.starts, parts) for i, o in p[4].items()}
+        out_info = final_obs_info(last, self.num_envs)
         return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
                 np.concatenate([p[2] for p in parts]), np.concatenate([p[3] for p in parts]),
                 out_info)

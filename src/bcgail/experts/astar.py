@@ -2,7 +2,9 @@
 
 Every action costs 1, so A* with the Manhattan distance to the goal (admissible and
 consistent: one action moves the agent by at most one cell) returns a shortest action
-sequence. The planner needs nothing but the fully observed grid.
+sequence. The planner needs the fully observed grid and which task it is in: in the
+reference task (``door_opens_on_pickup``) picking up the key also opens the door, which
+an observation taken before the pickup does not show.
 """
 
 from __future__ import annotations
@@ -29,10 +31,11 @@ class GridProblem:
     goal: Cell
     key: Cell | None  # None once picked up
     start: Node
+    door_opens_on_pickup: bool = False
 
     @classmethod
-    def from_obs(cls, obs: np.ndarray) -> GridProblem:
-        """Parse a Key-Door observation grid."""
+    def from_obs(cls, obs: np.ndarray, door_opens_on_pickup: bool = False) -> GridProblem:
+        """Parse a Key-Door observation grid (of the task ``door_opens_on_pickup`` names)."""
         obs = np.asarray(obs)
         size = obs.shape[0]
         agent_cells = np.argwhere(np.isin(obs, (AGENT, AGENT_WITH_KEY, AGENT_ON_KEY)))
@@ -52,7 +55,8 @@ class GridProblem:
             raise ValueError("observation must show exactly one goal")
         walls = frozenset((int(r), int(c)) for r, c in np.argwhere(obs == WALL))
         return cls(size, walls, door, (int(goals[0][0]), int(goals[0][1])), key,
-                   (agent[0], agent[1], code == AGENT_WITH_KEY, bool(door_open)))
+                   (agent[0], agent[1], code == AGENT_WITH_KEY, bool(door_open)),
+                   door_opens_on_pickup)
 
     def successors(self, node: Node) -> list[tuple[int, Node]]:
         """``(action, next node)`` for every action that changes the state."""
@@ -66,7 +70,7 @@ class GridProblem:
                 continue
             out.append((a, (nr, nc, has_key, door_open)))
         if not has_key and self.key == (r, c):
-            out.append((PICKUP, (r, c, True, door_open)))
+            out.append((PICKUP, (r, c, True, door_open or self.door_opens_on_pickup)))
         if has_key and not door_open and abs(r - self.door[0]) + abs(c - self.door[1]) == 1:
             out.append((TOGGLE, (r, c, has_key, True)))
         return out
@@ -109,15 +113,33 @@ def plan(problem: GridProblem) -> list[tuple[Node, int]]:
 class AStarExpert:
     """A policy ``obs -> action`` that follows an optimal plan, replanning whenever the
     observed state is not the one the current plan expects (a new episode, or a caller
-    that deviated)."""
+    that deviated).
 
-    def __init__(self) -> None:
+    Args:
+        door_opens_on_pickup: plan for the reference task, where the key opens the door.
+    """
+
+    def __init__(self, door_opens_on_pickup: bool = False) -> None:
+        self.door_opens_on_pickup = door_opens_on_pickup
         self._plan: list[tuple[Node, int]] = []
         self._layout: tuple | None = None
 
+    @classmethod
+    def for_env(cls, env_id: str) -> AStarExpert:
+        """The expert for the task of a registered Key-Door id; ValueError for another id."""
+        from bcgail.envs.keydoor import keydoor_kwargs
+
+        kwargs = keydoor_kwargs(env_id)
+        if kwargs is None:
+            raise ValueError(f"{env_id} is not a Key-Door id")
+        return cls(bool(kwargs["door_opens_on_pickup"]))
+
     def __call__(self, obs: np.ndarray) -> int:
-        problem = GridProblem.from_obs(obs)
+        """The next action of an optimal plan from ``obs``."""
+        problem = GridProblem.from_obs(obs, self.door_opens_on_pickup)
         layout = (problem.walls, problem.door, problem.goal)
+        # The layout part holds the door's cell, not its state: a door opened by the plan
+        # (toggle, or the pickup in the reference task) is what the plan expects.
         if not self._plan or self._plan[0][0] != problem.start or layout != self._layout:
             self._plan, self._layout = plan(problem), layout
         _, action = self._plan.pop(0)

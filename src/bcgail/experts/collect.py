@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -10,10 +11,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from bcgail.data.demonstrations import Demonstrations, describe_space
+from bcgail.data.demonstrations import Demonstrations, describe_space, stack_frames
 from bcgail.envs import make_env
 from bcgail.errors import UserError
-from bcgail.evaluation import agent_actor, random_returns, run_episodes
+from bcgail.evaluation import agent_actor, gaussian_random_returns, random_returns, run_episodes
 from bcgail.nets.agent import Agent
 
 
@@ -32,23 +33,38 @@ def load_expert(expert_dir: str | Path) -> tuple[Agent, dict[str, Any]]:
     return Agent.load(expert_dir / "policy.pt"), config
 
 
-def record_demos(env_id: str, act: Callable[[np.ndarray], Any], episodes: int, seed: int,
-                 source: dict[str, Any], random_episodes: int = 20) -> Demonstrations:
+def record_demos(env_id: str, act: Callable[[np.ndarray], Any] | None, episodes: int,
+                 seed: int, source: dict[str, Any], random_episodes: int = 20,
+                 bind: Callable[[gym.Env], Callable[[np.ndarray], Any]] | None = None
+                 ) -> Demonstrations:
     """Play ``episodes`` episodes of ``act(obs) -> action`` on ``env_id`` and record them.
 
+    A scripted expert that reads the env's state passes ``bind(env) -> act`` instead of
+    ``act``. On frame-stacked pixel envs (uint8 ``(k, H, W)`` observations) only each
+    observation's newest frame is kept while recording, and the stacks are rebuilt at the
+    end (metadata ``frame_stack``; see :mod:`bcgail.data.demonstrations`).
+
     Episode ``k`` resets with seed ``seed + k``. Actions are stored as executed. The
-    metadata carries the mean and std return of these episodes (the expert anchor) and of
-    ``random_episodes`` episodes of a uniform-random policy (the random anchor).
+    metadata carries the mean and std return of these episodes (the expert anchor), of
+    ``random_episodes`` episodes of a uniform-random policy (the random anchor of our
+    normalised score) and as many of the untrained Gaussian policy (the random anchor of
+    the paper's Table 1, ``random_gaussian_return``).
     """
     if episodes < 1 or random_episodes < 1:
         raise UserError("--episodes and --random-episodes must be positive")
     env = make_env(env_id)
+    if bind is not None:
+        act = bind(env)
     discrete = isinstance(env.action_space, gym.spaces.Discrete)
+    space = env.observation_space
+    stack = (space.shape[0] if isinstance(space, gym.spaces.Box) and space.dtype == np.uint8
+             and len(space.shape) == 3 else None)
     obs_rows: list[np.ndarray] = []
     act_rows: list[Any] = []
 
     def record(obs: np.ndarray, action: Any) -> None:
-        obs_rows.append(np.asarray(obs, dtype=np.float32))
+        # A frame stack repeats each frame k times: keep the newest frame only.
+        obs_rows.append(np.array(obs[-1]) if stack else np.asarray(obs, dtype=np.float32))
         act_rows.append(int(action) if discrete else
                         np.asarray(action, np.float32).reshape(env.action_space.shape))
 
@@ -60,11 +76,22 @@ def record_demos(env_id: str, act: Callable[[np.ndarray], Any], episodes: int, s
         "source": {"seed": seed, **source},
         "expert_return": {"mean": result.mean, "std": result.std, "episodes": episodes},
     }
+    if stack:
+        meta["frame_stack"] = int(stack)
     env.close()
     rand = random_returns(env_id, random_episodes)
     meta["random_return"] = {"mean": rand.mean, "std": rand.std, "episodes": random_episodes}
+    if not stack:
+        # Pixel envs get this anchor later (with_gaussian_anchor): the untrained policy
+        # it measures is the CNN agent's, and an MLP on 36,864 pixel inputs is not it.
+        gauss = gaussian_random_returns(env_id, random_episodes)
+        meta["random_gaussian_return"] = {"mean": gauss.mean, "std": gauss.std,
+                                          "episodes": random_episodes}
     actions = np.asarray(act_rows, dtype=np.int64 if discrete else np.float32)
-    return Demonstrations(np.stack(obs_rows), actions, np.asarray(result.lengths, np.int64),
+    lengths = np.asarray(result.lengths, np.int64)
+    observations = (stack_frames(np.stack(obs_rows), lengths, stack) if stack
+                    else np.stack(obs_rows))
+    return Demonstrations(observations, actions, lengths,
                           np.asarray(result.returns, np.float64),
                           np.asarray(terminated, bool), meta)
 
@@ -82,3 +109,12 @@ def collect_demos(agent: Agent, env_id: str, episodes: int, seed: int = 0,
     return record_demos(env_id, act, episodes, seed,
                         {"kind": "bcgail-expert", "deterministic": deterministic,
                          **(source or {})}, random_episodes)
+
+
+def with_gaussian_anchor(demos: Demonstrations, episodes: int = 20) -> Demonstrations:
+    """``demos`` with the untrained-policy anchor (``random_gaussian_return``) added to its
+    metadata and nothing else changed, for files recorded before that anchor existed."""
+    gauss = gaussian_random_returns(demos.metadata["env_id"], episodes)
+    meta = {**demos.metadata, "random_gaussian_return": {
+        "mean": gauss.mean, "std": gauss.std, "episodes": episodes}}
+    return dataclasses.replace(demos, metadata=meta)

@@ -2,8 +2,9 @@
 
 One iteration: rollout -> reward model update -> rewards (normalised) -> GAE ->
 learner update with ``(1 - alpha) * L_PG + alpha * L_BC`` -> filter update -> log.
-The reward model and the alpha schedule are the two seams; nothing here knows which
-method it runs.
+The reward model and the extra loss (with its weight alpha from a schedule) are the two
+seams; nothing here knows which method it runs, nor what the extra loss is (the paper's
+method hands in its BC term from ``bcgail.training``).
 """
 
 from __future__ import annotations
@@ -18,10 +19,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from bcgail.algos.bc import BCTerm
 from bcgail.checkpoint import to_arrays
 from bcgail.errors import NumericalError
-from bcgail.learners.base import PolicyBatch
+from bcgail.learners.base import ExtraTerm, PolicyBatch
 from bcgail.learners.gae import gae
 from bcgail.learners.rollout import Rollout, RolloutCollector
 from bcgail.nets.agent import Agent
@@ -50,9 +50,20 @@ def flat_actions(actions: np.ndarray) -> np.ndarray:
     return actions.reshape(t * n, -1) if actions.ndim > 2 else actions.reshape(t * n)
 
 
+# Builds the extra loss of one policy update from alpha and the expert pairs (through the
+# agent's current filter): the seam through which the paper's BC term reaches the loop.
+ExtraLossFactory = Callable[[float, Pairs], ExtraTerm]
+
+
 @dataclass
 class LoopSettings:
-    """What the loop itself needs besides its components."""
+    """What the loop itself needs besides its components.
+
+    ``lr_iterations`` is the learning-rate horizon: the rate decays linearly to 0 over that
+    many iterations, so a run of ``iterations < lr_iterations`` is the exact prefix of the
+    longer run. ``reward_actions`` is what reward models see of the policy's actions:
+    ``"executed"`` (clipped to the bounds) or ``"sampled"`` (the raw sample).
+    """
 
     iterations: int
     n_steps: int
@@ -60,7 +71,8 @@ class LoopSettings:
     gae_lambda: float
     normalize_reward: bool
     freeze_obs_norm_at: int | None
-    bc_batch: int
+    lr_iterations: int | None = None
+    reward_actions: str = "executed"
 
 
 class OnPolicyLoop:
@@ -71,18 +83,22 @@ class OnPolicyLoop:
         agent: policy and observation filter (trained in place).
         learner: an object with ``update(batch, fraction_done, pg_weight, extra)``.
         reward_model: where rewards come from (see :class:`RewardModel`).
-        schedule: alpha per iteration, or None for no BC term.
-        expert: expert (raw obs, actions) for the reward model and the BC term.
+        schedule: alpha per iteration, or None for no extra loss.
+        expert: expert (raw obs, actions) for the reward model and the extra loss.
         settings: loop settings.
         rng, generator: NumPy and torch random sources.
         seed: seed of the environments' first reset.
+        extra_loss: builds the extra policy loss of an update from alpha and the expert
+            pairs (the BC term), used while alpha > 0; None for no extra loss.
     """
 
     def __init__(self, envs: gym.vector.VectorEnv, agent: Agent, learner: Any,
                  reward_model: RewardModel, schedule: AlphaSchedule | None,
                  expert: tuple[np.ndarray, np.ndarray] | None, settings: LoopSettings,
-                 rng: np.random.Generator, generator: torch.Generator, seed: int = 0) -> None:
+                 rng: np.random.Generator, generator: torch.Generator, seed: int = 0,
+                 extra_loss: ExtraLossFactory | None = None) -> None:
         self.envs, self.agent, self.learner = envs, agent, learner
+        self.extra_loss = extra_loss
         self.reward_model, self.schedule, self.expert = reward_model, schedule, expert
         self._static_expert: Pairs | None = None
         self.settings, self.generator = settings, generator
@@ -151,7 +167,8 @@ class OnPolicyLoop:
         t1 = time.perf_counter()
 
         n = rollout.size
-        policy_pairs = Pairs(rollout.obs.reshape(n, -1), flat_actions(rollout.env_actions),
+        seen = rollout.actions if s.reward_actions == "sampled" else rollout.env_actions
+        policy_pairs = Pairs(rollout.obs.reshape(n, -1), flat_actions(seen),
                              rollout.raw_obs.reshape(n, -1))
         expert_pairs = None
         if self.expert is not None:
@@ -168,20 +185,24 @@ class OnPolicyLoop:
                            rollout.truncated, s.gamma, s.gae_lambda)
         alpha = self.schedule(j, self.env_steps) if self.schedule is not None else 0.0
         extra = None
-        if alpha > 0 and expert_pairs is not None:
-            extra = BCTerm(expert_pairs.obs, expert_pairs.actions, alpha, s.bc_batch,
-                           self.generator)
+        if alpha > 0 and expert_pairs is not None and self.extra_loss is not None:
+            extra = self.extra_loss(alpha, expert_pairs)
+        horizon = s.lr_iterations or s.iterations
         metrics = self.learner.update(self._batch(rollout, adv, returns),
-                                      fraction_done=j / s.iterations, pg_weight=1.0 - alpha,
+                                      fraction_done=j / horizon, pg_weight=1.0 - alpha,
                                       extra=extra)
-        metrics.pop("extra_loss", None)
         row.update(metrics)
-        row["bc_loss"] = extra.pop_mean() if extra is not None else None
+        if extra is not None:
+            row.update(extra.metrics())
         t3 = time.perf_counter()
 
         check_finite(row, rewards, agent, j)
         if s.freeze_obs_norm_at is None or j < s.freeze_obs_norm_at:
             agent.normalizer.update(rollout.raw_obs)
+        if s.freeze_obs_norm_at is not None and j + 1 >= s.freeze_obs_norm_at:
+            # Its last update is done: say so, so that the expert pairs through it (and
+            # what reward models derive from them) are built once, not every iteration.
+            agent.normalizer.frozen = True
         self.iteration += 1
         self.env_steps += n
         row.update(iteration=j, env_steps=self.env_steps, alpha=alpha,

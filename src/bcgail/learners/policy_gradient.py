@@ -16,13 +16,18 @@ from bcgail.nets.policy import ActorCritic
 
 def pg_losses(policy: ActorCritic, mb: PolicyBatch) -> dict[str, torch.Tensor]:
     """Named loss terms: ``policy = -mean(logp * A)``, ``value = 0.5 * mean((V - R)^2)``."""
-    logp, entropy = policy.log_prob_entropy(mb.obs, mb.actions)
-    v = policy.value(mb.obs)
+    logp, entropy, v = policy.evaluate(mb.obs, mb.actions)
     return {"policy": -(logp * mb.advantages).mean(),
             "value": 0.5 * ((v - mb.returns) ** 2).mean(), "entropy": entropy.mean()}
 
 
 def make_policy_gradient(name: str, policy: ActorCritic, config: LearnerConfig,
                          generator: torch.Generator) -> MinibatchLearner:
-    """A2C (``name="a2c"``) or REINFORCE (``name="reinforce"``): one pass per rollout."""
-    return MinibatchLearner(name, policy, pg_losses, config, generator)
+    """A2C (``name="a2c"``) or REINFORCE (``name="reinforce"``): one pass per rollout.
+
+    The two are the same learner; the name is checked so that a typo is not silently run
+    as either. Raises ``ValueError`` for another name.
+    """
+    if name not in ("a2c", "reinforce"):
+        raise ValueError(f"unknown policy-gradient learner {name!r}; use a2c or reinforce")
+    return MinibatchLearner(policy, pg_losses, config, generator)

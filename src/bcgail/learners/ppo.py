@@ -18,12 +18,11 @@ def ppo_losses(policy: ActorCritic, mb: PolicyBatch, clip: float
     clipped and unclipped squared errors, ``entropy`` the mean entropy, ``approx_kl`` the
     estimate ``mean((ratio - 1) - log ratio)``.
     """
-    logp, entropy = policy.log_prob_entropy(mb.obs, mb.actions)
+    logp, entropy, v = policy.evaluate(mb.obs, mb.actions)
     log_ratio = logp - mb.logp
     ratio = log_ratio.exp()
     surrogate = torch.min(ratio * mb.advantages,
                           ratio.clamp(1 - clip, 1 + clip) * mb.advantages)
-    v = policy.value(mb.obs)
     v_clipped = mb.values + (v - mb.values).clamp(-clip, clip)
     v_loss = 0.5 * torch.max((v - mb.returns) ** 2, (v_clipped - mb.returns) ** 2).mean()
     with torch.no_grad():
@@ -35,4 +34,4 @@ def ppo_losses(policy: ActorCritic, mb: PolicyBatch, clip: float
 def make_ppo(policy: ActorCritic, config: LearnerConfig, generator: torch.Generator,
              clip: float = 0.2) -> MinibatchLearner:
     """PPO with the paper's settings by default (method.md section 4)."""
-    return MinibatchLearner("ppo", policy, partial(ppo_losses, clip=clip), config, generator)
+    return MinibatchLearner(policy, partial(ppo_losses, clip=clip), config, generator)

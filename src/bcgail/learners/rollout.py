@@ -72,9 +72,14 @@ class RolloutCollector:
         obs_shape = self.envs.single_observation_space.shape
         act_shape = () if self.discrete else self.envs.single_action_space.shape
         act_dtype = np.int64 if self.discrete else np.float32
+        # uint8 images bypass the filter: kept as uint8, and one array serves as both
+        # (16,384 float32 frame stacks twice over would be 19 GB; 1,024 uint8 ones 38 MB).
+        pixels = (self.envs.single_observation_space.dtype == np.uint8
+                  and not self.normalizer.enabled)
+        obs_buf = np.zeros((T, N, *obs_shape), np.uint8 if pixels else np.float32)
         r = Rollout(
-            obs=np.zeros((T, N, *obs_shape), np.float32),
-            raw_obs=np.zeros((T, N, *obs_shape), np.float32),
+            obs=obs_buf,
+            raw_obs=obs_buf if pixels else np.zeros((T, N, *obs_shape), np.float32),
             actions=np.zeros((T, N, *act_shape), act_dtype),
             env_actions=np.zeros((T, N, *act_shape), act_dtype),
             logp=np.zeros((T, N), np.float32), values=np.zeros((T, N), np.float32),
@@ -84,9 +89,9 @@ class RolloutCollector:
         obs_n = norm(self.obs).reshape(N, -1)
         for t in range(T):
             r.raw_obs[t] = self.obs
-            r.obs[t] = obs_n.reshape(N, *obs_shape)
-            action, logp = policy.act(obs_n, self.rng)
-            r.values[t] = policy.value(obs_n)
+            if not pixels:  # (for pixels obs and raw_obs are one array, written above)
+                r.obs[t] = obs_n.reshape(N, *obs_shape)
+            action, logp, r.values[t] = policy.act_value(obs_n, self.rng)
             env_action = action if self.discrete else np.clip(action, self.low, self.high)
             self.obs, reward, term, trunc, info = self.envs.step(env_action)
             r.actions[t], r.env_actions[t], r.logp[t] = action, env_action, logp

@@ -8,10 +8,10 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from bcgail.atomic import write_atomic
+from bcgail.checkpoint import save_torch_atomic
 from bcgail.errors import UserError
 from bcgail.nets.normalizer import ObservationNormalizer
-from bcgail.nets.policy import ActorCritic, grid_shape, obs_categories, space_dims
+from bcgail.nets.policy import ActorCritic, grid_shape, image_shape, obs_categories, space_dims
 
 
 class Agent:
@@ -23,18 +23,21 @@ class Agent:
 
     @classmethod
     def for_spaces(cls, observation_space: gym.Space, action_space: gym.Space,
-                   shared: bool = False, encoder: str = "mlp") -> Agent:
+                   shared: bool = False, encoder: str = "mlp", cnn: str = "small") -> Agent:
         """A freshly initialised agent for these spaces (``encoder``: "mlp" or "conv", the
-        latter for 2-D grids of object ids only)."""
+        latter for 2-D grids of object ids only; uint8 images always get the CNN of size
+        ``cnn``, "small" or "authors")."""
         obs_dim, act_dim, discrete = space_dims(observation_space, action_space)
         categories = obs_categories(observation_space)
+        image = image_shape(observation_space)
         # The config and training.prepare refuse a bad --encoder before anything is built.
         grid = grid_shape(observation_space)
         policy = ActorCritic(obs_dim, act_dim, discrete, shared=shared, categories=categories,
-                             encoder=encoder, grid=grid)
-        # Grids of object ids are one-hot encoded by the nets, never normalised.
+                             encoder=encoder, grid=grid, image=image, cnn=cnn)
+        # Grids of object ids are one-hot encoded by the nets and images scaled to [0, 1]
+        # by them: neither is normalised (images also stay uint8, a quarter of the memory).
         return cls(policy, ObservationNormalizer(observation_space.shape,
-                                                 enabled=categories is None),
+                                                 enabled=categories is None and image is None),
                    tuple(observation_space.shape))
 
     def normalize_flat(self, obs: np.ndarray) -> np.ndarray:
@@ -52,13 +55,12 @@ class Agent:
             "spec": {"obs_shape": list(self.obs_shape), "obs_dim": self.policy.obs_dim,
                      "act_dim": self.policy.act_dim, "discrete": self.policy.discrete,
                      "shared": self.policy.shared, "categories": self.policy.categories or 0,
-                     "encoder": self.policy.encoder},
+                     "encoder": self.policy.encoder, "cnn": self.policy.cnn or ""},
         }
 
     def save(self, path: str | Path) -> None:
         """Write the agent's weights to ``path`` atomically."""
-        state = self.state_dict()
-        write_atomic(path, lambda tmp: torch.save(state, tmp))
+        save_torch_atomic(path, self.state_dict())  # a full disk: one error line
 
     def load_state_dict(self, state: dict) -> None:
         """Restore weights and filter statistics from :meth:`state_dict` output."""
@@ -77,7 +79,9 @@ class Agent:
         policy = ActorCritic(spec["obs_dim"], spec["act_dim"], spec["discrete"],
                              shared=spec["shared"], categories=spec.get("categories") or None,
                              encoder=encoder,
-                             grid=obs_shape if encoder == "conv" else None)  # type: ignore[arg-type]
+                             grid=obs_shape if encoder == "conv" else None,  # type: ignore[arg-type]
+                             image=obs_shape if encoder == "cnn" else None,  # type: ignore[arg-type]
+                             cnn=spec.get("cnn") or "small")
         agent = cls(policy, ObservationNormalizer(tuple(spec["obs_shape"])),
                     tuple(spec["obs_shape"]))
         agent.load_state_dict(state)

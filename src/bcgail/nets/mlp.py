@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -27,29 +29,60 @@ def mlp(sizes: list[int], activation: type[nn.Module] = nn.Tanh, out_gain: float
     return nn.Sequential(*layers)
 
 
-def numpy_layers(net: nn.Sequential) -> list[tuple[object, object]]:
-    """The (weight^T, bias) pairs of a tanh MLP as float32 NumPy arrays.
+# The activations :func:`numpy_forward` can apply after a linear layer.
+NUMPY_ACTIVATIONS: dict[type[nn.Module], str] = {nn.Tanh: "tanh", nn.ReLU: "relu"}
+
+
+@dataclass
+class NumpyLayer:
+    """One linear layer as float32 NumPy arrays and the activation that follows it."""
+
+    weight: np.ndarray  # (in, out): the transpose of nn.Linear's, so that rows multiply
+    bias: np.ndarray
+    activation: str  # "tanh", "relu" or "identity"
+
+
+def _leaves(net: nn.Module) -> list[nn.Module]:
+    # Depth-first through nested Sequentials (the shared trunk is Sequential(trunk, head)):
+    # looking at direct children only once gave the trunk's policy no layers at all.
+    if isinstance(net, nn.Sequential):
+        return [leaf for child in net for leaf in _leaves(child)]
+    return [net]
+
+
+def numpy_layers(net: nn.Module) -> list[NumpyLayer]:
+    """The linear layers of an MLP (Sequentials nested in any way) with their activations,
+    as float32 NumPy arrays.
 
     Rollouts evaluate the policy once per env step on a batch of a few rows; at these
-    sizes NumPy is several times cheaper per call than torch.
+    sizes NumPy is several times cheaper per call than torch. Raises ``ValueError`` for a
+    module NumPy cannot evaluate, so that it is never silently skipped.
     """
-    out = []
-    for layer in net:
-        if isinstance(layer, nn.Linear):
-            w = layer.weight.detach().cpu().numpy().T.astype("float32").copy()
-            b = layer.bias.detach().cpu().numpy().astype("float32").copy()
-            out.append((w, b))
-    return out
+    layers: list[NumpyLayer] = []
+    for module in _leaves(net):
+        kind = type(module)
+        if isinstance(module, nn.Linear):
+            layers.append(NumpyLayer(
+                module.weight.detach().cpu().numpy().T.astype(np.float32).copy(),
+                module.bias.detach().cpu().numpy().astype(np.float32).copy(), "identity"))
+        elif isinstance(module, nn.Identity):
+            continue  # a no-op wherever it stands
+        elif kind in NUMPY_ACTIVATIONS and layers and layers[-1].activation == "identity":
+            layers[-1].activation = NUMPY_ACTIVATIONS[kind]
+        else:
+            raise ValueError(f"numpy_layers cannot evaluate {kind.__name__} here; it takes "
+                             "Linear layers, each followed by at most one Tanh or ReLU")
+    return layers
 
 
-def numpy_forward(layers: list[tuple[object, object]], x):  # type: ignore[no-untyped-def]
-    """Forward pass of :func:`numpy_layers` output with tanh between layers."""
-    import numpy as np
-
-    for i, (w, b) in enumerate(layers):
-        x = x @ w + b
-        if i < len(layers) - 1:
+def numpy_forward(layers: list[NumpyLayer], x: np.ndarray) -> np.ndarray:
+    """Forward pass of :func:`numpy_layers` output, each layer's own activation after it."""
+    for layer in layers:
+        x = x @ layer.weight + layer.bias
+        if layer.activation == "tanh":
             x = np.tanh(x)
+        elif layer.activation == "relu":
+            x = np.maximum(x, 0.0)
     return x
 
 
@@ -67,10 +100,8 @@ class OneHot(nn.Module):
         return nn.functional.one_hot(x.long(), self.categories).flatten(1).float()
 
 
-def one_hot_numpy(x, categories: int):  # type: ignore[no-untyped-def]
+def one_hot_numpy(x: np.ndarray, categories: int) -> np.ndarray:
     """NumPy twin of :class:`OneHot`: ``(batch, cells)`` ids to float32 one-hot rows."""
-    import numpy as np
-
     ids = np.asarray(x).astype(np.int64)
     out = np.zeros((ids.shape[0], ids.shape[1] * categories), dtype=np.float32)
     rows = np.arange(ids.shape[0])[:, None]

@@ -72,7 +72,11 @@ class ObservationNormalizer:
             self._refresh()
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        """Normalise raw observations (any leading batch shape) to float32."""
+        """Normalise raw observations (any leading batch shape) to float32; a disabled
+        filter passes uint8 images through as they are (the CNNs scale them)."""
+        if not self.enabled and isinstance(obs, np.ndarray) and obs.dtype == np.uint8:
+            # A float copy of every frame would be 4x the memory of rollouts and demos.
+            return obs
         obs = np.asarray(obs, dtype=np.float32)
         if not self.enabled:
             return obs

@@ -17,15 +17,32 @@ from torch import nn
 from torch.distributions import Categorical, Normal
 
 from bcgail.config import ENCODERS
-from bcgail.nets.grid import GridConv
+from bcgail.nets.cnn import CNN_SIZES, ImageEncoder
+from bcgail.nets.grid import GridConv, PairedGridConv
 from bcgail.nets.mlp import OneHot, mlp, numpy_forward, numpy_layers, one_hot_numpy
 
 LOG_2PI = math.log(2 * math.pi)
 
 
+def image_shape(observation_space: gym.Space) -> tuple[int, int, int] | None:
+    """``(C, H, W)`` when observations are uint8 images (stacked frames), else None.
+
+    The nets read them with a CNN (:mod:`bcgail.nets.cnn`), scaled to [0, 1]; they never
+    go through the running mean / std filter.
+    """
+    if (isinstance(observation_space, gym.spaces.Box) and observation_space.dtype == np.uint8
+            and len(observation_space.shape) == 3):
+        c, h, w = observation_space.shape
+        return int(c), int(h), int(w)
+    return None
+
+
 def obs_categories(observation_space: gym.Space) -> int | None:
     """Number of object ids when observations are a grid of small non-negative integers
-    (the nets one-hot them instead of normalising), else None."""
+    (the nets one-hot them instead of normalising), else None (images included: their
+    uint8 pixels are intensities, not ids)."""
+    if image_shape(observation_space) is not None:
+        return None
     if (isinstance(observation_space, gym.spaces.Box)
             and np.issubdtype(observation_space.dtype, np.integer)
             and np.all(observation_space.low == 0)):
@@ -65,16 +82,38 @@ class ActorCritic(nn.Module):
             "conv" (a :class:`GridConv` over the one-hot grid before each net; one
             shared by both when ``shared``).
         grid: the grid's ``(H, W)``; needed by the "conv" encoder.
+        image: one uint8 image observation's ``(C, H, W)``: the "cnn" encoder (set by
+            itself here; ``encoder`` must be "mlp" or "cnn").
+        cnn: the CNN's size for images, "small" or "authors" (:mod:`bcgail.nets.cnn`).
+
+    With an image, policy and value share one :class:`ImageEncoder` and each has a linear
+    head on its features, as the authors' CNNBase (pytorch-a2c-ppo-acktr); ``hidden`` and
+    ``shared`` do not apply.
     """
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool = False,
                  hidden: tuple[int, ...] = (64, 64), shared: bool = False,
                  categories: int | None = None, encoder: str = "mlp",
-                 grid: tuple[int, int] | None = None) -> None:
+                 grid: tuple[int, int] | None = None,
+                 image: tuple[int, int, int] | None = None, cnn: str = "small") -> None:
         super().__init__()
+        if image is not None:
+            if encoder not in ("mlp", "cnn"):
+                raise ValueError(f"image observations take the cnn encoder, not {encoder!r}")
+            if cnn not in CNN_SIZES:
+                raise ValueError(f"unknown cnn {cnn!r}; choose one of {CNN_SIZES}")
+            encoder = "cnn"
         self.obs_dim, self.act_dim, self.discrete, self.shared = obs_dim, act_dim, discrete, shared
         self.categories, self.encoder, self.grid = categories, encoder, grid
-        if encoder == "conv":
+        self.image, self.cnn = image, (cnn if image is not None else None)
+        if encoder == "cnn":
+            if image is None or image[0] * image[1] * image[2] != obs_dim:
+                raise ValueError("the cnn encoder needs uint8 image observations (C, H, W)")
+            encode = ImageEncoder(image, cnn)
+            self.encode = self.value_encode = encode
+            self.actor = mlp([encode.out_dim, act_dim], out_gain=0.01)
+            self.critic = mlp([encode.out_dim, 1], out_gain=1.0)
+        elif encoder == "conv":
             if categories is None or grid is None or grid[0] * grid[1] != obs_dim:
                 raise ValueError("the conv encoder needs a 2-D grid of object ids")
             conv = GridConv(grid, categories)
@@ -89,7 +128,9 @@ class ActorCritic(nn.Module):
             sizes = [obs_dim * (categories or 1), *hidden]
         else:
             raise ValueError(f"unknown encoder {encoder!r}; choose one of {ENCODERS}")
-        if shared:
+        if encoder == "cnn":
+            pass  # heads built above
+        elif shared:
             trunk = nn.Sequential(*mlp(sizes), nn.Tanh())
             self.actor = nn.Sequential(trunk, mlp([hidden[-1], act_dim], out_gain=0.01))
             self.critic = nn.Sequential(trunk, mlp([hidden[-1], 1], out_gain=1.0))
@@ -101,7 +142,21 @@ class ActorCritic(nn.Module):
 
     def distribution(self, obs: torch.Tensor) -> Normal | Categorical:
         """The action distribution at ``obs``."""
-        out = self.actor(self.encode(obs))
+        return self._distribution_at(self.encode(obs))
+
+    def evaluate(self, obs: torch.Tensor, actions: torch.Tensor
+                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(log-probability of ``actions``, entropy, value) per row, what
+        :meth:`log_prob_entropy` and :meth:`value` give; the shared CNN of image nets
+        runs once for both (it is most of a minibatch's cost)."""
+        if self.encoder != "cnn":
+            return (*self.log_prob_entropy(obs, actions), self.value(obs))
+        features = self.encode(obs)
+        logp, entropy = self._log_prob_entropy_of(self._distribution_at(features), actions)
+        return logp, entropy, self.critic(features).squeeze(-1)
+
+    def _distribution_at(self, features: torch.Tensor) -> Normal | Categorical:
+        out = self.actor(features)
         # No argument validation: it costs time on every minibatch, and non-finite values
         # are caught once per iteration by the loop, which stops the run cleanly.
         if self.discrete:
@@ -111,7 +166,10 @@ class ActorCritic(nn.Module):
     def log_prob_entropy(self, obs: torch.Tensor, actions: torch.Tensor
                          ) -> tuple[torch.Tensor, torch.Tensor]:
         """Log-probability of ``actions`` and the entropy, one value per row."""
-        dist = self.distribution(obs)
+        return self._log_prob_entropy_of(self.distribution(obs), actions)
+
+    def _log_prob_entropy_of(self, dist: Normal | Categorical, actions: torch.Tensor
+                             ) -> tuple[torch.Tensor, torch.Tensor]:
         if self.discrete:
             return dist.log_prob(actions.long().reshape(-1)), dist.entropy()
         return dist.log_prob(actions).sum(-1), dist.entropy().sum(-1)
@@ -124,9 +182,15 @@ class ActorCritic(nn.Module):
         """A frozen copy of the current weights for rollouts: NumPy for MLPs (several
         times cheaper per call than torch at these sizes), torch for convolutions."""
         log_std = None if self.discrete else self.log_std.detach().numpy().astype(np.float32)
-        if self.encoder == "conv":
+        if self.encoder == "cnn":
+            # One encoder shared by both heads: TorchPolicy runs it once per step.
             return TorchPolicy(copy.deepcopy(self).requires_grad_(False), log_std,
-                               self.discrete)
+                               self.discrete, None)
+        if self.encoder == "conv":
+            net = copy.deepcopy(self).requires_grad_(False)
+            # Separate encoders: both run as one convolution per layer in rollouts.
+            paired = None if self.shared else PairedGridConv(net.encode, net.value_encode)
+            return TorchPolicy(net, log_std, self.discrete, paired)
         return NumpyPolicy(numpy_layers(self.actor), numpy_layers(self.critic),
                            log_std, self.discrete, self.categories)
 
@@ -177,6 +241,12 @@ class NumpyPolicy:
         """State values for a batch of normalised observations."""
         return numpy_forward(self.critic_layers, self._encode(obs))[..., 0]
 
+    def act_value(self, obs: np.ndarray, rng: np.random.Generator
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(action, logp, value) for a batch: :meth:`act` then :meth:`value`."""
+        action, logp = self.act(obs, rng)
+        return action, logp, self.value(obs)
+
 
 @dataclass
 class TorchPolicy:
@@ -186,6 +256,22 @@ class TorchPolicy:
     net: ActorCritic
     log_std: np.ndarray | None
     discrete: bool
+    # the policy's and the value's encoders as one convolution (None: a shared encoder)
+    paired: PairedGridConv | None = None
+
+    @torch.no_grad()
+    def act_value(self, obs: np.ndarray, rng: np.random.Generator
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(action, logp, value) for a batch: what :meth:`act` then :meth:`value` give,
+        with both encoders in one pass when they are separate."""
+        x = torch.as_tensor(obs)
+        if self.paired is None:
+            features_pi = features_v = self.net.encode(x)
+        else:
+            features_pi, features_v = self.paired(x)
+        out = self.net.actor(features_pi).numpy()
+        action, logp = sample_actions(out, self.log_std, self.discrete, rng, False)
+        return action, logp, self.net.critic(features_v).squeeze(-1).numpy()
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, rng: np.random.Generator, deterministic: bool = False

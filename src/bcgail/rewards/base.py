@@ -33,8 +33,6 @@ class RewardModel(Protocol):
     return-std normalisation afterwards.
     """
 
-    uses_env_reward: bool
-
     def update(self, policy: Pairs, expert: Pairs | None, iteration: int) -> dict[str, float]:
         """Learn from this iteration's policy pairs; return metrics."""
         ...
@@ -54,8 +52,6 @@ class RewardModel(Protocol):
 
 class EnvReward:
     """The environment's reward, unchanged (PPO experts, the REINFORCE baseline)."""
-
-    uses_env_reward = True
 
     def update(self, policy: Pairs, expert: Pairs | None, iteration: int) -> dict[str, float]:
         """Nothing to learn."""

@@ -8,6 +8,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from bcgail.minibatches import minibatch_indices
+from bcgail.nets.cnn import ImagePairNet, ImagePairRows
 from bcgail.nets.grid import GridPairNet
 from bcgail.nets.mlp import mlp
 from bcgail.rewards.base import Pairs
@@ -46,6 +48,13 @@ def discriminator_loss(logits_expert: torch.Tensor, logits_policy: torch.Tensor
     return F.softplus(-logits_expert).mean() + F.softplus(logits_policy).mean()
 
 
+def action_tensor(pairs: Pairs, n_actions: int | None) -> torch.Tensor:
+    """The pairs' actions as float rows (one-hot when ``n_actions`` is given)."""
+    if n_actions is not None:
+        return F.one_hot(torch.as_tensor(pairs.actions).long().reshape(-1), n_actions).float()
+    return torch.as_tensor(pairs.actions, dtype=torch.float32).reshape(len(pairs), -1)
+
+
 def pairs_tensor(pairs: Pairs, n_actions: int | None, obs_categories: int | None = None
                  ) -> torch.Tensor:
     """Concatenate flat states with actions (one-hot when ``n_actions`` is given; states
@@ -53,11 +62,12 @@ def pairs_tensor(pairs: Pairs, n_actions: int | None, obs_categories: int | None
     obs = torch.as_tensor(pairs.obs, dtype=torch.float32).reshape(len(pairs), -1)
     if obs_categories is not None:
         obs = F.one_hot(obs.long(), obs_categories).flatten(1).float()
-    if n_actions is not None:
-        act = F.one_hot(torch.as_tensor(pairs.actions).long().reshape(-1), n_actions).float()
-    else:
-        act = torch.as_tensor(pairs.actions, dtype=torch.float32).reshape(len(pairs), -1)
-    return torch.cat([obs, act], dim=1)
+    return torch.cat([obs, action_tensor(pairs, n_actions)], dim=1)
+
+
+# Rows per forward pass when a discriminator scores all of a rollout's (or the expert's)
+# image pairs: bounds the float copy and the activations, not the result.
+IMAGE_CHUNK = 512
 
 
 class GAILDiscriminator:
@@ -74,20 +84,24 @@ class GAILDiscriminator:
         obs_categories: states are grids of this many object ids, one-hot encoded.
         grid: the grid's ``(H, W)`` to read the one-hot state with a convolution
             (:class:`GridPairNet`) instead of an MLP; needs ``obs_categories``.
+        image: uint8 image states of this ``(C, H, W)``: read by an :class:`ImagePairNet`
+            of size ``cnn`` ("small" or "authors"); the pairs then carry uint8 pixels and
+            each minibatch is scaled to [0, 1] when it is drawn (:class:`ImagePairRows`).
     """
-
-    uses_env_reward = False
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
                  generator: torch.Generator, trainable: bool = True,
-                 obs_categories: int | None = None, grid: tuple[int, int] | None = None
-                 ) -> None:
+                 obs_categories: int | None = None, grid: tuple[int, int] | None = None,
+                 image: tuple[int, int, int] | None = None, cnn: str = "small") -> None:
         self.config, self.generator, self.trainable = config, generator, trainable
         self.n_actions = act_dim if discrete else None
         self.obs_categories = obs_categories
+        self.image = image
         h = config.hidden
         self.net: torch.nn.Module
-        if grid is not None:
+        if image is not None:
+            self.net = ImagePairNet(image, act_dim, h, cnn)
+        elif grid is not None:
             assert obs_categories is not None, "a grid critic needs categorical states"
             self.net = GridPairNet(grid, obs_categories, act_dim, h)
         else:
@@ -112,15 +126,14 @@ class GAILDiscriminator:
             return self.summary(x_e[::stride], x_p)
         # Equal-sized expert and policy minibatches (the penalty mixes them row by row).
         bs = min(self.config.batch_size, len(x_p), len(x_e))
-        n_batches = min(len(x_p), len(x_e)) // bs
         total = torch.zeros(())
         steps = 0
         for _ in range(self.epochs_at(iteration)):
-            perm_p = torch.randperm(len(x_p), generator=self.generator)
-            perm_e = torch.randperm(len(x_e), generator=self.generator)
-            for b in range(n_batches):
-                e = x_e[perm_e[b * bs:(b + 1) * bs]]
-                p = x_p[perm_p[b * bs:(b + 1) * bs]]
+            # One pass over the smaller side: zip stops at its last full minibatch.
+            batches_p = minibatch_indices(len(x_p), bs, self.generator)
+            batches_e = minibatch_indices(len(x_e), bs, self.generator)
+            for idx_p, idx_e in zip(batches_p, batches_e):
+                e, p = x_e[idx_e], x_p[idx_p]
                 loss = self.loss(self.net(e), self.net(p))
                 loss = loss + self.config.grad_penalty * gradient_penalty(
                     self.net, e, p, self.generator)
@@ -135,8 +148,22 @@ class GAILDiscriminator:
         """The loss of one minibatch pair, before the gradient penalty (BCE here)."""
         return discriminator_loss(logits_expert, logits_policy)
 
-    def _inputs(self, pairs: Pairs) -> torch.Tensor:
+    def _inputs(self, pairs: Pairs) -> torch.Tensor | ImagePairRows:
+        if self.image is not None:
+            if pairs.obs.dtype != np.uint8:
+                raise ValueError("an image discriminator needs the uint8 pixels, unfiltered")
+            pixels = torch.from_numpy(np.ascontiguousarray(pairs.obs)).reshape(len(pairs), -1)
+            net: ImagePairNet = self.net  # type: ignore[assignment]
+            return ImagePairRows.from_pixels(pixels, action_tensor(pairs, self.n_actions),
+                                             self.image, net.pool)
         return pairs_tensor(pairs, self.n_actions, self.obs_categories)
+
+    def _net_all(self, x: torch.Tensor | ImagePairRows) -> torch.Tensor:
+        """The net on every row of ``x``; image rows in chunks of :data:`IMAGE_CHUNK`."""
+        if isinstance(x, ImagePairRows):
+            return torch.cat([self.net(x.floats(slice(i, i + IMAGE_CHUNK)))
+                              for i in range(0, len(x), IMAGE_CHUNK)])
+        return self.net(x)
 
     def _expert_inputs(self, expert: Pairs) -> torch.Tensor:
         # The loop hands over the same Pairs object while its filter is static: encode
@@ -148,13 +175,13 @@ class GAILDiscriminator:
     @torch.no_grad()
     def summary(self, x_e: torch.Tensor, x_p: torch.Tensor) -> dict[str, float]:
         """Metrics after this iteration's training, on all expert and policy inputs."""
-        return {"disc_acc_expert": float((self.net(x_e) > 0).float().mean()),
-                "disc_acc_policy": float((self.net(x_p) < 0).float().mean())}
+        return {"disc_acc_expert": float((self._net_all(x_e) > 0).float().mean()),
+                "disc_acc_policy": float((self._net_all(x_p) < 0).float().mean())}
 
     @torch.no_grad()
     def logits(self, pairs: Pairs) -> torch.Tensor:
         """Discriminator logits ``d(s, a)``."""
-        return self.net(self._inputs(pairs)).squeeze(-1)
+        return self._net_all(self._inputs(pairs)).squeeze(-1)
 
     def reward(self, policy: Pairs, env_rewards: np.ndarray) -> np.ndarray:
         """``-log(1 - D(s, a)) = softplus(d(s, a))``."""

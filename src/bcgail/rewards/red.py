@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from bcgail.minibatches import minibatch_indices
 from bcgail.nets.mlp import mlp
 from bcgail.rewards.base import Pairs
 from bcgail.rewards.gail import GAILDiscriminator, pairs_tensor
@@ -35,8 +36,6 @@ class REDConfig:
 
 class RED:
     """The RED reward model (no discriminator)."""
-
-    uses_env_reward = False
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: REDConfig,
                  generator: torch.Generator) -> None:
@@ -69,10 +68,8 @@ class RED:
             y = self.target(x)
         bs, total = self.config.batch_size, 0.0
         for _ in range(self.config.epochs):
-            perm = torch.randperm(len(x), generator=self.generator)
             total, batches = torch.zeros(()), 0
-            for start in range(0, len(x), bs):
-                idx = perm[start:start + bs]
+            for idx in minibatch_indices(len(x), bs, self.generator):
                 loss = ((self.predictor(x[idx]) - y[idx]) ** 2).sum(-1).mean()
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
@@ -114,8 +111,6 @@ class RED:
 class SAIL:
     """SAIL: GAIL's discriminator trained as usual; reward ``D(s, a) * r_RED(s, a)``
     (the bounded ``D = sigmoid(d)``, not its log)."""
-
-    uses_env_reward = False
 
     def __init__(self, discriminator: GAILDiscriminator, red: RED) -> None:
         self.discriminator, self.red = discriminator, red

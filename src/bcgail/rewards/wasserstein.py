@@ -33,8 +33,6 @@ class WassersteinCritic(GAILDiscriminator):
         (the rest as :class:`GAILDiscriminator`)
     """
 
-    uses_env_reward = True
-
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
                  generator: torch.Generator, coef: float = 1.0, trainable: bool = True,
                  obs_categories: int | None = None, grid: tuple[int, int] | None = None
@@ -43,21 +41,39 @@ class WassersteinCritic(GAILDiscriminator):
                          obs_categories, grid)
         self.coef = coef
         self._centre = 0.0
+        # d(s, a) on the policy pairs of the last update, computed by its summary after
+        # training: the reward of the same pairs reuses it instead of a second forward
+        # pass (the net has not changed in between). Keyed by the Pairs object itself.
+        self._last_policy: tuple[Pairs, torch.Tensor] | None = None
+        self._summary_policy: torch.Tensor | None = None
 
     def loss(self, logits_expert: torch.Tensor, logits_policy: torch.Tensor) -> torch.Tensor:
         """``mean d(pi) - mean d(E)``: minimising it raises the critic on expert pairs."""
         return logits_policy.mean() - logits_expert.mean()
 
+    def update(self, policy: Pairs, expert: Pairs | None, iteration: int) -> dict[str, float]:
+        """Train as GAIL's discriminator does, then fix this iteration's centre ``m`` from
+        the mean critic values it reports."""
+        metrics = super().update(policy, expert, iteration)
+        self._centre = 0.5 * (metrics["critic_expert"] + metrics["critic_policy"])
+        assert self._summary_policy is not None and len(self._summary_policy) == len(policy)
+        self._last_policy = (policy, self._summary_policy)
+        self._summary_policy = None
+        return metrics
+
     @torch.no_grad()
     def summary(self, x_e: torch.Tensor, x_p: torch.Tensor) -> dict[str, float]:
-        """Mean critic values after training; fixes this iteration's centre ``m``."""
-        d_e, d_p = float(self.net(x_e).mean()), float(self.net(x_p).mean())
-        self._centre = 0.5 * (d_e + d_p)
+        """Mean critic values on expert and policy inputs, and their gap."""
+        values_p = self.net(x_p).squeeze(-1)
+        self._summary_policy = values_p
+        d_e, d_p = float(self.net(x_e).mean()), float(values_p.mean())
         return {"critic_expert": d_e, "critic_policy": d_p, "critic_gap": d_e - d_p}
 
     def reward(self, policy: Pairs, env_rewards: np.ndarray) -> np.ndarray:
         """``r_env + coef * (d(s, a) - m)``."""
-        d = self.logits(policy).numpy().astype(np.float64)
+        cached = self._last_policy
+        d_t = cached[1] if cached is not None and cached[0] is policy else self.logits(policy)
+        d = d_t.numpy().astype(np.float64)
         return (env_rewards + self.coef * (d - self._centre)).astype(np.float32)
 
     def state_dict(self) -> dict:
@@ -68,3 +84,4 @@ class WassersteinCritic(GAILDiscriminator):
         """Restore what :meth:`state_dict` returned."""
         super().load_state_dict(state)
         self._centre = float(state.get("centre", 0.0))
+        self._last_policy = None  # values of the old weights

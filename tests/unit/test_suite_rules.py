@@ -1,0 +1,47 @@
+"""A suite is held to the same method rules as a command line, before anything runs
+(:func:`bcgail.algos.registry.resolve` is the one place for them)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from bcgail.errors import UserError
+from bcgail.suite import load_suite, select_runs
+
+
+def _suite(tmp_path: Path, method: str) -> Path:
+    path = tmp_path / "s.toml"
+    path.write_text(f'name = "s"\n[[tasks]]\nenv = "Pendulum-v1"\n[[methods]]\n{method}\n')
+    return path
+
+
+@pytest.mark.parametrize("method, fragment", [
+    ('name = "g"\nalgo = "gail"\nalpha = 0.5', "--alpha applies to bc-gail only"),
+    ('name = "r"\nalgo = "red"\nfrozen_discriminator = true', "applies to gail and bc-gail"),
+    ('name = "b"\nalgo = "bc"\nlearner = "a2c"', "--learner does not apply to bc"),
+    ('name = "p"\nalgo = "reinforce"\nlearner = "ppo"', "always uses the reinforce learner"),
+    ('name = "h"\nalgo = "bc-gail"\nsteps = 4096\nlr_horizon = 2048', "--lr-horizon"),
+])
+def test_a_suite_breaking_a_method_rule_is_refused_at_load(tmp_path: Path, method: str,
+                                                           fragment: str) -> None:
+    with pytest.raises(UserError, match="s.toml: Pendulum-v1") as info:
+        load_suite(str(_suite(tmp_path, method)))
+    assert fragment in str(info.value)
+
+
+def test_untrained_gail_is_a_valid_suite_method(tmp_path: Path) -> None:
+    # gail with a frozen discriminator is the paper's untrained-GAIL control, not an error.
+    method = 'name = "g"\nalgo = "gail"\nfrozen_discriminator = true'
+    suite = load_suite(str(_suite(tmp_path, method)))
+    assert suite.runs[0].config.frozen_discriminator
+
+
+def test_select_runs_keeps_named_methods_and_refuses_unknown_ones() -> None:
+    suite = load_suite("paper-mujoco")
+    first = select_runs(suite, None, ["bc-gail", "gail", "bc"])
+    assert len(first.runs) == 45 and {r.method for r in first.runs} == {"bc-gail", "gail", "bc"}
+    assert len(select_runs(suite, ["Hopper-v5"], None).runs) == 18
+    with pytest.raises(UserError, match="has no method gial"):
+        select_runs(suite, None, ["gial"])
