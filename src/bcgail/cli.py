@@ -112,9 +112,8 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
                         "policy, value and critic (mlp; Key-Door: conv)")
     g.add_argument("--cnn", default=None, choices=CNNS,
                    help="CNN size for image observations (CarRacingFast-v0 only): small "
-                        "(the default there, trains on 2 CPU cores) or authors (their "
-                        "Nature-style policy CNN and 4-conv discriminator, several times "
-                        "slower)")
+                        "(the default there) or authors (their Nature-style policy CNN "
+                        "and 4-conv discriminator, about 20x slower to train)")
     g.add_argument("--eval-episodes", type=_int, default=d.eval_episodes,
                    help="episodes of the final evaluation (%(default)s)")
     g.add_argument("--eval-deterministic", action="store_true",

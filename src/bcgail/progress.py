@@ -133,7 +133,19 @@ class IterationEta:
         return left_warm * per_warm + max(0, left_later) * per_later
 
 
-class RunProgress:
+class _BarOwner:
+    """What the three displays share: an optional tqdm bar, ended by :meth:`close`."""
+
+    bar: Any = None
+
+    def close(self) -> None:
+        """End the bar (if any)."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+class RunProgress(_BarOwner):
     """Progress of a policy-gradient run over environment steps.
 
     On a terminal: a tqdm bar with the ETA of :class:`IterationEta`. Elsewhere (nohup,
@@ -203,14 +215,8 @@ class RunProgress:
                 self.stream.flush()
         self.done = steps
 
-    def close(self) -> None:
-        """End the bar (if any)."""
-        if self.bar is not None:
-            self.bar.close()
-            self.bar = None
 
-
-class EpochProgress:
+class EpochProgress(_BarOwner):
     """Supervised BC by epoch: the epoch, both losses, the best validation loss so far and
     how close early stopping is. The bar has no fixed end (BC usually stops early); it
     shows the maximum instead."""
@@ -244,14 +250,8 @@ class EpochProgress:
                               f"{_clock(time.monotonic() - self.started)}\n")
             self.stream.flush()
 
-    def close(self) -> None:
-        """End the bar (if any)."""
-        if self.bar is not None:
-            self.bar.close()
-            self.bar = None
 
-
-class EvalProgress:
+class EvalProgress(_BarOwner):
     """The final evaluation, episode by episode: a bar on a terminal, else one line at the
     start and one at the end (evaluations are short; one line per episode would be noise)."""
 
@@ -285,10 +285,4 @@ class EvalProgress:
             self.stream.write(f"evaluated {self.episodes} episodes in "
                               f"{_clock(time.monotonic() - self.started)}\n")
             self.stream.flush()
-
-    def close(self) -> None:
-        """End the bar (if any)."""
-        if self.bar is not None:
-            self.bar.close()
-            self.bar = None
 

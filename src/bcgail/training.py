@@ -90,7 +90,11 @@ def check_out_dir(out: Path, config: TrainConfig) -> bool:
         # resumes under a newer commit too.
         saved.pop(PROVENANCE_KEY, None)
         wanted = config.to_dict()
-        differ = sorted(k for k in set(saved) | set(wanted) if saved.get(k) != wanted.get(k))
+        # A setting added to bcgail after the run started is absent from its config.json:
+        # at its default it is what the run ran with, so the run still resumes.
+        defaults = TrainConfig().to_dict()
+        differ = sorted(k for k in set(saved) | set(wanted)
+                        if saved.get(k, defaults.get(k)) != wanted.get(k))
         if differ:
             raise UserError(f"--out {out} holds an unfinished run with a different config "
                             f"({', '.join(differ)}); repeat its flags to resume it, or pass a "
@@ -111,13 +115,13 @@ def prepare(config: TrainConfig, out: str | Path) -> Prepared:
     """
     config, method = resolve(config)
     env = make_env(config.env)
+    check_image_settings(config, method, env.observation_space)
     if config.encoder == "conv" and grid_shape(env.observation_space) is None:
         raise UserError(f"--encoder conv needs a 2-D grid of object ids, not observations "
                         f"{env.observation_space}; use --encoder mlp")
     if config.disc_encoder == "conv" and grid_shape(env.observation_space) is None:
         raise UserError(f"--set disc_encoder=conv needs a 2-D grid of object ids, not "
                         f"observations {env.observation_space}; use disc_encoder=mlp")
-    check_image_settings(config, method, env.observation_space)
     demos = None
     if method.needs_demos:
         if config.demos is None:

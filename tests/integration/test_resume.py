@@ -3,6 +3,7 @@ with every iteration exactly once; finished or different runs are never overwrit
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -11,10 +12,15 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import torch
 
+from bcgail.algos.registry import resolve
 from bcgail.checkpoint import CHECKPOINT, load_checkpoint
+from bcgail.config import TrainConfig
+from bcgail.errors import UserError
 from bcgail.metrics import read_metrics
+from bcgail.training import check_out_dir
 
 ARGS = ["train", "--algo", "bc-gail", "--env", "Pendulum-v1", "--n-demos", "2",
         "--steps", "12800", "--n-envs", "2", "--n-steps", "256", "--minibatches", "4",
@@ -84,3 +90,18 @@ def test_resume_refuses_a_different_config(pendulum_demos_file: Path, tmp_path: 
     assert proc.returncode == 2
     assert "different config (steps)" in proc.stderr
     assert sorted(p.name for p in out.iterdir()) == ["config.json"]
+
+
+def test_a_run_from_before_a_new_setting_resumes_while_that_setting_is_at_its_default(
+        pendulum_demos_file: Path, tmp_path: Path) -> None:
+    config, _ = resolve(TrainConfig(algo="bc-gail", env="Pendulum-v1",
+                                    demos=str(pendulum_demos_file)))
+    out = tmp_path / "run"
+    out.mkdir()
+    old = config.to_dict()
+    del old["disc_actions"], old["lr_horizon"]  # settings this run's bcgail did not have
+    (out / "config.json").write_text(json.dumps(old))
+    assert check_out_dir(out, config) is True
+    # Asking for a non-default value of a missing setting is a different run.
+    with pytest.raises(UserError, match=r"different config \(disc_actions\)"):
+        check_out_dir(out, dataclasses.replace(config, disc_actions="sampled"))

@@ -92,18 +92,16 @@ def test_single_env_passes_gymnasium_check_env() -> None:
         gym.make("KeyDoor-v0", size=5)
 
 
-def test_vector_env_matches_single_envs_and_auto_resets() -> None:
-    n, size = 5, 6
-    assert isinstance(make_vec_env("KeyDoor-12x12-v0", n, seed=0), KeyDoorVectorEnv)
-    vec = KeyDoorVectorEnv(n, size)
-    singles = [gym.make("KeyDoor-v0", size=size).unwrapped for _ in range(n)]
-    obs, _ = vec.reset(seed=3)
+def _step_beside_singles(vec: KeyDoorVectorEnv, singles: list, expert: list, seed: int,
+                         steps: int, rng: np.random.Generator) -> dict[str, int]:
+    """Step ``vec`` and the single envs alike (the first two by ``expert``, the others at
+    random), checking rewards, ends, final observations and resets; count the ends."""
+    n = len(singles)
+    obs, _ = vec.reset(seed=seed)
     for i, env in enumerate(singles):
-        np.testing.assert_array_equal(env.reset(seed=3 + i)[0], obs[i])
-    rng = np.random.default_rng(0)
-    expert = [AStarExpert() for _ in range(n)]
-    ended = {"terminated": 0, "truncated": 0}
-    for _ in range(300):
+        np.testing.assert_array_equal(env.reset(seed=seed + i)[0], obs[i])
+    ended = {"terminated": 0, "truncated": 0, "solved_by_expert": 0}
+    for _ in range(steps):
         # Experts in some envs (episodes that succeed), random actions in others (time-outs).
         act = np.array([expert[i](obs[i]) if i < 2 else rng.integers(6) for i in range(n)])
         obs, rew, term, trunc, info = vec.step(act)
@@ -116,6 +114,17 @@ def test_vector_env_matches_single_envs_and_auto_resets() -> None:
             np.testing.assert_array_equal(o, obs[i])
         ended["terminated"] += int(term.sum())
         ended["truncated"] += int(trunc.sum())
+        ended["solved_by_expert"] += int(term[:2].sum())
+    return ended
+
+
+def test_vector_env_matches_single_envs_and_auto_resets() -> None:
+    n, size = 5, 6
+    assert isinstance(make_vec_env("KeyDoor-12x12-v0", n, seed=0), KeyDoorVectorEnv)
+    vec = KeyDoorVectorEnv(n, size)
+    singles = [gym.make("KeyDoor-v0", size=size).unwrapped for _ in range(n)]
+    ended = _step_beside_singles(vec, singles, [AStarExpert() for _ in range(n)], 3, 300,
+                                 np.random.default_rng(0))
     assert ended["terminated"] > 10 and ended["truncated"] > 3
     assert max_steps_for(size) == 48
 
@@ -222,22 +231,9 @@ def test_reference_vector_env_matches_single_envs() -> None:
     n = 4
     vec = make_vec_env("KeyDoorRef-8x8-v0", n, seed=0)
     singles = [gym.make("KeyDoorRef-8x8-v0").unwrapped for _ in range(n)]
-    obs, _ = vec.reset(seed=5)
-    for i, env in enumerate(singles):
-        np.testing.assert_array_equal(env.reset(seed=5 + i)[0], obs[i])
     expert = [AStarExpert(door_opens_on_pickup=True) for _ in range(n)]
-    rng, solved = np.random.default_rng(1), 0
-    for _ in range(200):
-        act = np.array([expert[i](obs[i]) if i < 2 else rng.integers(6) for i in range(n)])
-        obs, rew, term, trunc, info = vec.step(act)
-        for i, env in enumerate(singles):
-            o, r, te, tr, _ = env.step(int(act[i]))
-            assert (r, te, tr) == (rew[i], term[i], trunc[i])
-            if te or tr:
-                o, _ = env.reset()
-            np.testing.assert_array_equal(o, obs[i])
-        solved += int(term[:2].sum())
-    assert solved > 5
+    ended = _step_beside_singles(vec, singles, expert, 5, 200, np.random.default_rng(1))
+    assert ended["solved_by_expert"] > 5
 
 
 @pytest.mark.parametrize("size", [6, 8, 10, 12])

@@ -30,8 +30,17 @@ def test_paper_section_sets_our_scores_beside_theirs() -> None:
     results = [run("bc-gail", 0, 1500.0), run("bc-gail", 1, 2100.0), run("mine", 0, 30.0)]
     lines = paper_section(results, ["Hopper-v5"], ["bc-gail", "mine"])
     row = next(line for line in lines if line.startswith("| bc-gail"))
-    assert row == "| bc-gail | 0.60 / 0.99 |"  # mean of 0.5 and 0.7, and 3539 / 3578
+    # mean of 0.5 and 0.7 against 3539 / 3578; * = no untrained-policy anchor, the
+    # uniform one was used
+    assert row == "| bc-gail | 0.60* / 0.99 |"
     assert not any(line.startswith("| mine") for line in lines)  # not in the paper
+    # With the untrained-policy anchor (the paper's definition of random) ours uses it:
+    # (1500 - (-600)) / (3000 - (-600)) = 0.583, (2100 + 600) / 3600 = 0.75.
+    for r in results:
+        r.random_gaussian = -600.0
+    lines = paper_section(results, ["Hopper-v5"], ["bc-gail"])
+    assert next(line for line in lines if line.startswith("| bc-gail")) == \
+        "| bc-gail | 0.67 / 0.99 |"
     cartpole = [RunResult("CartPole-v1", "gail", 0, [1.0], 2.0, 0.0, np.array([1]),
                           np.array([1.0]), 1)]
     assert paper_section(cartpole, ["CartPole-v1"], ["gail"]) == []

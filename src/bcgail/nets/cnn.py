@@ -6,15 +6,16 @@ Two sizes, chosen by ``TrainConfig.cnn``:
   pytorch-a2c-ppo-acktr (conv 32 8x8/4, 64 4x4/2, 32 3x3/1, then fc 512, ReLU), with a
   linear head each; the discriminator has 4 convolutions of 32, 64, 128 and 256 channels
   (kernel 4, stride 2, ReLU), the action concatenated after them, then 100-100 tanh.
-- ``"small"`` (the default): the same layout at a cost that trains on 2 CPU cores
-  (``benchmarks/carracing_train.py``). The policy's first convolution has a 4x4 kernel
-  at stride 4 (a learned 4x downsampling to 24x24, where the road is still 3-4 pixels
-  wide), then two narrow 3x3 convolutions at stride 2 (8, 16 and 32 channels in all) and
-  fc 256: about 0.75 M multiply-adds per frame, against 9.8 M for the authors'. The
-  discriminator trains 5 epochs per iteration with a gradient penalty (a double backward), so it reads
-  the frames averaged 4x4 to 24x24 once per iteration (:class:`ImagePairRows`), and its
-  penalty is taken on those; two convolutions (8 and 16 channels), then the action and
-  100-100 tanh: about 0.14 M multiply-adds per pair, against 42 M for the authors'.
+- ``"small"`` (the default): the same layout at a fraction of the cost
+  (``benchmarks/carracing_train.py`` measures both). The policy's first convolution has
+  a 4x4 kernel at stride 4 (a learned 4x downsampling to 24x24), then two narrow 3x3
+  convolutions at stride 2 (8, 16 and 32 channels in all) and fc 256: about 0.75 M
+  multiply-adds per frame, against 9.8 M for the authors'. The discriminator trains 5
+  epochs per iteration with a gradient penalty (a double backward), so it reads the
+  frames averaged 4x4 to 24x24 once per iteration (:class:`ImagePairRows`), and its
+  penalty is taken on those; two convolutions (8 channels 2x2/2, 16 3x3/2), then the
+  action and 100-100 tanh: about 0.1 M multiply-adds per pair, against 42 M for the
+  authors'. A first layer whose stride equals its kernel is a :class:`PatchConv`.
 
 Observations arrive as uint8 (never through the running mean / std filter, which would
 blur what a pixel means across frames and cost a float copy of every frame); the nets
@@ -40,25 +41,67 @@ SPECS: dict[str, dict[str, dict]] = {
                  "features": None},
     },
     "small": {
-        "policy": {"pool": 1, "convs": [(8, 4, 4), (16, 3, 2), (32, 3, 2)], "features": 256},
-        "disc": {"pool": 4, "convs": [(8, 4, 2), (16, 3, 2)], "features": None},
+        "policy": {"pool": 1, "convs": [(8, 4, 4), (16, 3, 2), (32, 3, 2)], "features": 256,
+                   "patch": True},
+        "disc": {"pool": 4, "convs": [(8, 2, 2), (16, 3, 2)], "features": None,
+                 "patch": True},
     },
 }
 
 PIXEL_SCALE = 1.0 / 255.0
 
 
+class PatchConv(nn.Module):
+    """A convolution whose stride equals its kernel (non-overlapping patches), as one
+    matrix product over the patches: the same function as ``nn.Conv2d(c_in, out, k, k)``
+    with the same weight layout, but torch's CPU convolution backward at 4 input channels
+    and stride 4 took over half of a small-CNN minibatch, and the product takes a fraction.
+    Input ``(B, C, H, W)`` uint8 or float; ``scale`` multiplies the inputs (folded into the
+    product, so the full-size frames are never multiplied).
+    """
+
+    def __init__(self, c_in: int, out: int, kernel: int, scale: float = 1.0) -> None:
+        super().__init__()
+        self.kernel, self.scale = kernel, scale
+        self.weight = nn.Parameter(torch.empty(out, c_in, kernel, kernel))
+        self.bias = nn.Parameter(torch.zeros(out))
+        nn.init.orthogonal_(self.weight, gain=2 ** 0.5)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        b, c, h, w = x.shape
+        k = self.kernel
+        hk, wk = h // k, w // k
+        # (B, C, H, W) -> rows of patches (B * H/k * W/k, C * k * k), in the weight's
+        # (c, i, j) order; the copy is made on the uint8 frames, then cast.
+        patches = (x[:, :, :hk * k, :wk * k].reshape(b, c, hk, k, wk, k)
+                   .permute(0, 2, 4, 1, 3, 5).reshape(b * hk * wk, c * k * k).float())
+        out = patches @ self.weight.reshape(len(self.bias), -1).t()
+        out = out * self.scale + self.bias
+        return out.reshape(b, hk, wk, -1).permute(0, 3, 1, 2)
+
+
 def _conv_stack(channels: int, size: tuple[int, int], pool: int,
-                convs: list[tuple[int, int, int]]) -> tuple[nn.Sequential, int]:
-    """The pooling and ReLU convolutions of a spec, and their flat output size."""
+                convs: list[tuple[int, int, int]], patch_first: bool = False,
+                scale: float = 1.0) -> tuple[nn.Sequential, int]:
+    """The pooling and ReLU convolutions of a spec, and their flat output size.
+
+    ``patch_first``: the first convolution (stride equal to kernel) is a
+    :class:`PatchConv` that also applies ``scale`` to its inputs.
+    """
     layers: list[nn.Module] = [nn.AvgPool2d(pool)] if pool > 1 else []
     if size[0] % pool or size[1] % pool:
         raise ValueError(f"frames of {size} do not split into {pool}x{pool} blocks")
     c, h, w = channels, size[0] // pool, size[1] // pool
-    for out, kernel, stride in convs:
-        conv = nn.Conv2d(c, out, kernel, stride)
-        nn.init.orthogonal_(conv.weight, gain=2 ** 0.5)  # ReLU gain, as for the MLPs
-        nn.init.zeros_(conv.bias)
+    for i, (out, kernel, stride) in enumerate(convs):
+        conv: nn.Module
+        if i == 0 and patch_first:
+            if stride != kernel:
+                raise ValueError("a patch convolution needs its stride equal to its kernel")
+            conv = PatchConv(c, out, kernel, scale)
+        else:
+            conv = nn.Conv2d(c, out, kernel, stride)
+            nn.init.orthogonal_(conv.weight, gain=2 ** 0.5)  # ReLU gain, as for the MLPs
+            nn.init.zeros_(conv.bias)
         layers += [conv, nn.ReLU()]
         c, h, w = out, (h - kernel) // stride + 1, (w - kernel) // stride + 1
         if h < 1 or w < 1:
@@ -80,8 +123,10 @@ class ImageEncoder(nn.Module):
             raise ValueError(f"unknown cnn {size!r}; choose one of {CNN_SIZES}")
         spec = SPECS[size]["policy"]
         self.shape = (int(shape[0]), int(shape[1]), int(shape[2]))
+        # A patch first layer takes the uint8 frames and scales them itself.
+        self.patch = bool(spec.get("patch", False))
         self.convs, flat = _conv_stack(self.shape[0], self.shape[1:], spec["pool"],
-                                       spec["convs"])
+                                       spec["convs"], self.patch, PIXEL_SCALE)
         fc = nn.Linear(flat, spec["features"])
         nn.init.orthogonal_(fc.weight, gain=2 ** 0.5)
         nn.init.zeros_(fc.bias)
@@ -89,7 +134,9 @@ class ImageEncoder(nn.Module):
         self.out_dim = int(spec["features"])
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        frames = x.reshape(-1, *self.shape).float() * PIXEL_SCALE
+        frames = x.reshape(-1, *self.shape)
+        if not self.patch:
+            frames = frames.float() * PIXEL_SCALE
         return self.fc(self.convs(frames).flatten(1))
 
 
@@ -115,7 +162,8 @@ class ImagePairNet(nn.Module):
                              f"{self.pool} blocks")
         self.shape = (int(shape[0]), int(shape[1]) // self.pool, int(shape[2]) // self.pool)
         self.state_dim = self.shape[0] * self.shape[1] * self.shape[2]
-        self.convs, flat = _conv_stack(self.shape[0], self.shape[1:], 1, spec["convs"])
+        self.convs, flat = _conv_stack(self.shape[0], self.shape[1:], 1, spec["convs"],
+                                       bool(spec.get("patch", False)))
         self.head = mlp([flat + act_dim, hidden, hidden, 1])
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
