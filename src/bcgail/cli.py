@@ -787,20 +787,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # Kept for --config, which parses them again to tell typed flags from defaults.
     args.argv = list(sys.argv[1:] if argv is None else argv)
+    commands = {"expert": lambda: cmd_train(args, "ppo"),
+                "demos": lambda: {"collect": cmd_demos_collect, "import": cmd_demos_import,
+                                  "info": cmd_demos_info}[args.action](args),
+                "train": lambda: cmd_train(args, args.algo), "eval": lambda: cmd_eval(args),
+                "run": lambda: cmd_run(args), "report": lambda: cmd_report(args)}
     try:
-        if args.command == "expert":
-            return cmd_train(args, "ppo")
-        if args.command == "demos":
-            return {"collect": cmd_demos_collect, "import": cmd_demos_import,
-                    "info": cmd_demos_info}[args.action](args)
-        if args.command == "train":
-            return cmd_train(args, args.algo)
-        if args.command == "eval":
-            return cmd_eval(args)
-        if args.command == "run":
-            return cmd_run(args)
-        if args.command == "report":
-            return cmd_report(args)
+        status = commands[args.command]()
+        sys.stdout.flush()  # here, so that a closed pipe is met inside the handlers below
+        return status
     except UserError as exc:
         sys.stderr.write(f"error: {_one_line(exc)}\n")
         return 2
@@ -810,7 +805,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130
-    raise AssertionError(args.command)
+    except BrokenPipeError:
+        # The reader went away (`bcgail run SUITE --list | head`): stop quietly, and point
+        # stdout at /dev/null so the interpreter's final flush cannot fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

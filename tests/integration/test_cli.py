@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -138,3 +140,14 @@ def test_out_under_a_file_is_refused(demos: str, tmp_path: Path) -> None:
                   "--episodes", "1", "--out", str(blocker / "d.npz"))
     assert_clean_error(proc, "cannot create")
     assert blocker.read_text() == "x"
+
+
+def test_a_closed_pipe_ends_a_listing_quietly(tmp_path: Path) -> None:
+    # `bcgail run SUITE --list | head -1`: the reader leaves before the writer is done.
+    proc = subprocess.Popen([sys.executable, "-m", "bcgail", "run", "paper-mujoco", "--out",
+                             str(tmp_path / "s"), "--list"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 141 and "Traceback" not in err and err == ""
