@@ -122,12 +122,16 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-class _VersionAction(argparse.Action):
-    """``--version``: computed only when asked (it may run git)."""
+class _PrintAndExitAction(argparse.Action):
+    """A flag with no value that prints something and exits, like ``--help``."""
 
     def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS,
                  default: str = argparse.SUPPRESS, help: str | None = None) -> None:
         super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+
+class _VersionAction(_PrintAndExitAction):
+    """``--version``: computed only when asked (it may run git)."""
 
     def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
                  values: Any, option_string: str | None = None) -> None:
@@ -154,12 +158,8 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                         "line every N iterations or BC epochs instead of a bar (%(default)s)")
 
 
-class _SettingsHelpAction(argparse.Action):
+class _SettingsHelpAction(_PrintAndExitAction):
     """``--help-settings``: every TrainConfig field, with its type and default."""
-
-    def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS,
-                 default: str = argparse.SUPPRESS, help: str | None = None) -> None:
-        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
 
     def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
                  values: Any, option_string: str | None = None) -> None:
@@ -784,7 +784,10 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except BrokenPipeError:  # `bcgail train --help-settings | head`
+        return _closed_pipe()
     # Kept for --config, which parses them again to tell typed flags from defaults.
     args.argv = list(sys.argv[1:] if argv is None else argv)
     commands = {"expert": lambda: cmd_train(args, "ppo"),
@@ -805,11 +808,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130
-    except BrokenPipeError:
-        # The reader went away (`bcgail run SUITE --list | head`): stop quietly, and point
-        # stdout at /dev/null so the interpreter's final flush cannot fail again.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
+    except BrokenPipeError:  # `bcgail run SUITE --list | head`
+        return _closed_pipe()
+
+
+def _closed_pipe() -> int:
+    """The reader of stdout went away: stop quietly (status 141, as a shell reports
+    SIGPIPE), pointing stdout at /dev/null so the interpreter's last flush cannot fail."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 141
 
 
 if __name__ == "__main__":
