@@ -319,6 +319,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated method labels to keep, in this order (default: all)")
     rp.add_argument("--per-seed", action="store_true",
                     help="draw every seed's training curve instead of a min-max band")
+    rp.add_argument("--save-runs", default=None, metavar="ARCHIVE",
+                    help="also copy each finished run's small files (config, final "
+                         "evaluation, metrics; no checkpoints) into ARCHIVE, a suite "
+                         "directory to commit beside the report: `bcgail report ARCHIVE` "
+                         "rebuilds it, and `cp -r ARCHIVE/. OUT/` lets `bcgail run` resume "
+                         "the grid elsewhere (one DIR only)")
 
     ev = sub.add_parser("eval", help="evaluate a trained run")
     ev.add_argument("run_dir", nargs="?", metavar="RUN", default=None,
@@ -776,9 +782,16 @@ def cmd_report(args: argparse.Namespace) -> int:
     """``bcgail report``: report.md and figures from a suite's runs."""
     from bcgail.report import write_report
 
+    if args.save_runs is not None and len(args.dirs) != 1:
+        raise UserError("--save-runs takes the runs of one suite directory; pass one DIR")
     path = write_report([Path(d) for d in args.dirs], Path(args.out) if args.out else None,
                         tasks=args.tasks, methods=args.methods, per_seed=args.per_seed)
     print(f"wrote {path}")
+    if args.save_runs is not None:
+        from bcgail.archive import save_runs
+
+        saved = save_runs(Path(args.dirs[0]), Path(args.save_runs))
+        print(f"saved {len(saved)} finished runs to {args.save_runs}")
     return 0
 
 

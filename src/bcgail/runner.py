@@ -180,6 +180,20 @@ def lock_suite_dir(out: Path, workers: int, backend: str = "local",
     lock_dir(out)
 
 
+def listed_runs(out: Path, states: list[RunState]) -> list[str]:
+    """The run keys ``OUT/.suite/suite.json`` lists: those of earlier invocations first,
+    then this one's new ones. A grid run in stages (``--tasks`` / ``--methods``) into one
+    directory must keep every stage in its report, not only the latest."""
+    keys: list[str] = []
+    meta = out / ".suite" / "suite.json"
+    if meta.is_file():
+        try:
+            keys = [str(k) for k in json.loads(meta.read_text()).get("runs", [])]
+        except (ValueError, AttributeError):
+            keys = []  # a damaged file is rewritten from this invocation's runs
+    return list(dict.fromkeys(keys + [s.spec.key for s in states]))
+
+
 def _run_suite_locked(suite: Suite, out: Path, workers: int, backend: str,
                       address: str | None, stream: TextIO, poll: float) -> list[RunState]:
     states = prepare_states(suite, out)
@@ -196,7 +210,7 @@ def _run_suite_locked(suite: Suite, out: Path, workers: int, backend: str,
         write_json_atomic(config_file(out, st.spec), st.spec.config.to_dict())
     write_json_atomic(out / ".suite" / "suite.json",
                       {"name": suite.name, "description": suite.description,
-                       "path": str(suite.path), "runs": [s.spec.key for s in states]})
+                       "path": str(suite.path), "runs": listed_runs(out, states)})
     view = LiveView(stream, len(states))
     view.update(states, force=True)
     if backend == "local":

@@ -152,3 +152,37 @@ def test_sigterm_stops_the_runner_and_its_runs(tmp_path: Path,
         except OSError:
             pass
     assert not alive, f"runs left running: {alive}"
+
+
+def test_a_grid_run_in_stages_keeps_every_stage_and_travels_as_an_archive(
+        tmp_path: Path, cartpole_demos_file: Path) -> None:
+    import shutil
+
+    from bcgail.suite import select_runs
+
+    suite = load_suite(str(write_suite(tmp_path, cartpole_demos_file)))
+    out = tmp_path / "out"
+    run_suite(select_runs(suite, None, ["bc-gail"]), out, workers=2, stream=io.StringIO())
+    run_suite(select_runs(suite, None, ["gail-a2c"]), out, workers=2, stream=io.StringIO())
+    listed = json.loads((out / ".suite" / "suite.json").read_text())["runs"]
+    assert sorted(listed) == sorted(s.key for s in suite.runs)
+    archive = tmp_path / "archive"
+    proc = bcgail("report", str(out), "--save-runs", str(archive))
+    assert proc.returncode == 0, proc.stderr
+    assert "saved 4 finished runs" in proc.stdout
+    assert "| gail-a2c |" in (out / "report.md").read_text()
+    kept = sorted(p.name for p in archive.rglob("*") if p.is_file() and ".suite" not in p.parts)
+    assert kept == sorted(["config.json", "final.json", "metrics.csv"] * 4)
+    # The archive is a suite directory: it reports, and a runner given it skips its runs.
+    proc = bcgail("report", str(archive), "--out", str(tmp_path / "rebuilt"))
+    assert proc.returncode == 0, proc.stderr
+    assert "4 finished runs" in (tmp_path / "rebuilt" / "report.md").read_text()
+    fresh = tmp_path / "fresh"
+    shutil.copytree(archive, fresh)
+    again = run_suite(suite, fresh, workers=1, stream=io.StringIO())
+    assert [s.status for s in again] == [DONE] * 4
+    assert not (fresh / "logs").exists()
+    assert finals(fresh) == finals(out)
+    # Two directories cannot be saved as one archive.
+    assert_clean_error(bcgail("report", str(out), str(fresh), "--save-runs",
+                              str(tmp_path / "x")), "one DIR")

@@ -1,0 +1,58 @@
+"""Keep a suite's finished runs small enough to commit beside its report.
+
+A suite directory holds checkpoints, policies and TensorBoard logs (megabytes per run) that
+a report does not need. :func:`save_runs` copies what it does need, for each finished run
+(``config.json``, ``final.json``, ``metrics.csv`` and BC's ``bc_history.csv``), with the
+suite's ``.suite/`` description, into a directory that is itself a suite directory:
+
+- ``bcgail report ARCHIVE`` rebuilds the report from it;
+- copied back into a runner's ``--out`` (``cp -r ARCHIVE/. OUT/``), it lets ``bcgail run``
+  skip those runs and do only the rest, on another machine or in a later session.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+from bcgail.errors import UserError
+
+# What a finished run keeps: enough for the report and for the runner to count it done.
+RUN_FILES = ("config.json", "final.json", "metrics.csv", "bc_history.csv")
+
+
+def save_runs(root: Path, dest: Path) -> list[str]:
+    """Copy the finished runs of the suite in ``root`` into ``dest``; return their keys.
+
+    Runs already in ``dest`` are replaced by ``root``'s copy; runs only in ``dest`` (an
+    earlier stage saved from another machine) stay, and ``dest``'s run list keeps them.
+    """
+    meta_path = root / ".suite" / "suite.json"
+    if not meta_path.is_file():
+        raise UserError(f"{root} holds no suite (no .suite/suite.json); pass the --out of "
+                        "`bcgail run`")
+    if dest.resolve() == root.resolve():
+        raise UserError(f"--save-runs {dest} is the suite directory itself; name another")
+    meta = json.loads(meta_path.read_text())
+    saved = []
+    for key in meta["runs"]:
+        run = root / key
+        if not (run / "final.json").is_file():
+            continue
+        target = dest / key
+        target.mkdir(parents=True, exist_ok=True)
+        for name in RUN_FILES:
+            if (run / name).is_file():
+                shutil.copy2(run / name, target / name)
+        config = root / ".suite" / f"{key}.json"
+        if config.is_file():
+            (dest / ".suite" / key).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(config, dest / ".suite" / f"{key}.json")
+        saved.append(key)
+    old = dest / ".suite" / "suite.json"
+    earlier = json.loads(old.read_text()).get("runs", []) if old.is_file() else []
+    (dest / ".suite").mkdir(parents=True, exist_ok=True)
+    merged = {**meta, "runs": list(dict.fromkeys(list(earlier) + list(meta["runs"])))}
+    old.write_text(json.dumps(merged, indent=2, sort_keys=True) + "\n")
+    return saved
