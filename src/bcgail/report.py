@@ -56,6 +56,9 @@ class RunResult:
     disc_acc: np.ndarray | None = None  # discriminator accuracy per iteration (NaN: none)
     # the untrained Gaussian policy's return: the anchor of the paper's Random row
     random_gaussian: float | None = None
+    # the code the run used (config.json's provenance): a short commit, "+dirty" when the
+    # checkout had uncommitted changes, None for runs that predate provenance
+    commit: str | None = None
 
     @property
     def trains_in_env(self) -> bool:
@@ -112,8 +115,29 @@ def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]
                                  final.get("expert_return"), final.get("random_return"),
                                  c["steps"], c["curve"], int(config["steps"]), c["episodes"],
                                  c["alpha"], c["disc_acc"],
-                                 final.get("random_gaussian_return")))
+                                 final.get("random_gaussian_return"),
+                                 run_commit(config)))
     return meta, results, missing
+
+
+def run_commit(config: dict[str, Any]) -> str | None:
+    """The short commit a run's ``config.json`` records, ``+dirty`` when uncommitted
+    changes were present; None when it records none (older runs, or no git checkout)."""
+    prov = config.get("provenance") or {}
+    commit = prov.get("git_commit")
+    if not commit:
+        return None
+    return str(commit)[:7] + ("+dirty" if prov.get("git_dirty") else "")
+
+
+def commits_line(results: list[RunResult]) -> str:
+    """One line naming the commits the runs used, with how many runs each."""
+    counts: dict[str, int] = {}
+    for r in results:
+        key = r.commit or "unrecorded"
+        counts[key] = counts.get(key, 0) + 1
+    return "Code: " + ", ".join(f"{c} ({n} run{'s' if n > 1 else ''})"
+                                for c, n in sorted(counts.items())) + "."
 
 
 def _runs(results: list[RunResult], task: str, method: str) -> list[RunResult]:
@@ -531,6 +555,7 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
     lines += ["", f"{len(results)} finished runs"
              + (f"; {len(missing)} not finished: {', '.join(missing[:6])}"
                 + (", ..." if len(missing) > 6 else "") if missing else ""),
+             "", commits_line(results),
              "", "## Final return (mean +- std over the pooled evaluation episodes)", ""]
     lines.append("| method | " + " | ".join(tasks) + " |")
     lines.append("|---|" + "---|" * len(tasks))
@@ -554,7 +579,7 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
               "uniform-random policy (the anchor of our normalised scores); random "
               "(untrained policy): the untrained Gaussian policy, std 1, unclipped actions "
               "(the paper's Random row; the anchor of the comparison with Table 1).", "",
-              "## Expert-normalised score (mean over seeds)", ""]
+              "## Expert-normalised score (mean over seeds [range])", ""]
     lines.append("| method | " + " | ".join(tasks) + " | IQM [95 % CI] |")
     lines.append("|---|" + "---|" * (len(tasks) + 1))
     n_seeds = {m: min(len(_runs(results, t, m)) for t in tasks)
@@ -574,13 +599,21 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
         for task in tasks:
             runs = _runs(results, task, method)
             vals = [float(r.normalise(np.mean(r.returns))) for r in runs]
-            cells.append(_fmt(float(np.mean(vals)), 3) if vals else "n/a")
+            if not vals:
+                cells.append("n/a")
+            elif len(vals) == 1:
+                cells.append(_fmt(vals[0], 3))
+            else:
+                cells.append(f"{_fmt(float(np.mean(vals)), 3)} [{_fmt(min(vals), 2)}, "
+                             f"{_fmt(max(vals), 2)}]")
         ci = iqm.get(method)
         cells.append(f"{ci[0]:.3f} [{ci[1]:.3f}, {ci[2]:.3f}]" if ci else "n/a")
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
-    lines += ["", "IQM: interquartile mean over all (task, seed) scores of a method, with a "
-              "95 % stratified-bootstrap confidence interval (rliable, 2000 resamples), over "
-              "the seeds every task has.", ""]
+    lines += ["", "Per task: the mean over seeds and, in brackets, the range (min, max) of "
+              "the seeds' scores: with 3 seeds a range, not a confidence interval. IQM: "
+              "interquartile mean over all (task, seed) scores of a method, with a 95 % "
+              "stratified-bootstrap confidence interval (rliable, 2000 resamples), over the "
+              "seeds every task has.", ""]
     lines += paper_section(results, tasks, methods)
     lines += ["## Sample efficiency", "",
               f"Training curve: the mean return of the episodes that ended in the last "

@@ -166,3 +166,20 @@ def test_report_writes_png_and_svg_figures_and_profiles(tmp_path: Path) -> None:
     text = report.read_text()
     assert "thin lines: each seed; thick: their mean" in text
     assert "![profiles](profiles.png)" in text
+
+
+def test_the_report_names_the_commits_its_runs_used() -> None:
+    from bcgail.report import commits_line, run_commit
+
+    clean = {"provenance": {"git_commit": "ca1a40d287e7aa", "git_dirty": False}}
+    dirty = {"provenance": {"git_commit": "e76823460b6d11", "git_dirty": True}}
+    assert run_commit(clean) == "ca1a40d"
+    assert run_commit(dirty) == "e768234+dirty"
+    assert run_commit({}) is None and run_commit({"provenance": {"git_commit": None}}) is None
+
+    def run(commit: str | None) -> RunResult:
+        return RunResult("Hopper-v5", "gail", 0, [1.0], 2.0, 0.0, np.array([1]),
+                         np.array([1.0]), 1, commit=commit)
+
+    line = commits_line([run("ca1a40d"), run("ca1a40d"), run("e768234+dirty"), run(None)])
+    assert line == "Code: ca1a40d (2 runs), e768234+dirty (1 run), unrecorded (1 run)."
