@@ -223,6 +223,15 @@ def build_parser() -> argparse.ArgumentParser:
     di = demos.add_parser("info", help="print what a demonstrations file holds")
     di.add_argument("file", help="a .npz demonstrations file")
     di.add_argument("--json", action="store_true", help="print JSON")
+    dv = demos.add_parser("video", help="draw one episode of pixel or grid demos as a "
+                                        "GIF or MP4 (what the agent sees)")
+    dv.add_argument("file", help="a .npz demonstrations file (CarRacingFast-v0 or Key-Door)")
+    dv.add_argument("--out", required=True, help="new .gif or .mp4 file")
+    dv.add_argument("--episode", type=_int, default=0, help="which episode, from 0 (0)")
+    dv.add_argument("--max-frames", type=_int, default=None,
+                    help="keep only the first N frames (default: the whole episode)")
+    dv.add_argument("--fps", type=float, default=None,
+                    help="frames per second (default: 25 for pixels, 4 for grids)")
 
     tr = sub.add_parser("train", help="train a policy from demonstrations", description=(
         "Methods: " + "; ".join(f"{m.name}: {m.summary}" for m in METHODS.values())))
@@ -291,7 +300,10 @@ def build_parser() -> argparse.ArgumentParser:
         "time. Rerunning the same command skips finished runs and resumes unfinished ones "
         "from their checkpoints; a failed run keeps its log under OUT/logs and does not "
         "stop the others."))
-    rn.add_argument("suite", help="a suite .toml file, or the name of one under suites/")
+    from bcgail.suite import shipped_suites  # (a directory listing: cheap at every start)
+
+    rn.add_argument("suite", help="a suite .toml file, or the name of a shipped suite: "
+                                  + ", ".join(shipped_suites()))
     rn.add_argument("--out", required=True, help="directory for the suite's runs")
     rn.add_argument("--workers", type=_int, default=os.cpu_count() or 1,
                     help="runs at a time (default: the number of cores, %(default)s); with "
@@ -479,9 +491,18 @@ def cmd_train(args: argparse.Namespace, algo: str | None) -> int:
         progress: Any = show.EpochProgress(cfg.bc_epochs, cfg.bc_patience, args.quiet,
                                            args.log_every)
     else:
-        progress = show.RunProgress(cfg.iterations * cfg.batch_size, cfg.iterations,
+        def run_progress(started: float | None = None) -> show.RunProgress:
+            return show.RunProgress(cfg.iterations * cfg.batch_size, cfg.iterations,
                                     show.warmup_for(cfg, prep.method), args.quiet,
-                                    args.log_every)
+                                    args.log_every, started=started)
+
+        if prep.method.pretrain_bc:
+            # BC first, shown by epoch like supervised bc, then the loop's iterations.
+            progress = show.PretrainProgress(
+                show.EpochProgress(cfg.bc_epochs, cfg.bc_patience, args.quiet, args.log_every,
+                                   label="BC pretraining: "), run_progress)
+        else:
+            progress = run_progress()
     evaluating: list[show.EvalProgress] = []
 
     def on_eval(episode: int, episode_return: float) -> None:
@@ -492,7 +513,9 @@ def cmd_train(args: argparse.Namespace, algo: str | None) -> int:
 
     try:
         final = training.run(prep, progress, tensorboard=not args.no_tensorboard,
-                             on_eval=on_eval)
+                             on_eval=on_eval,
+                             on_bc_epoch=progress.epoch
+                             if isinstance(progress, show.PretrainProgress) else None)
     finally:
         progress.close()
         for bar in evaluating:
@@ -629,6 +652,35 @@ def cmd_demos_info(args: argparse.Namespace) -> int:
             print(f"{label + ':':<15}{s[key]['mean']:.2f} +- {s[key]['std']:.2f} over "
                   f"{s[key]['episodes']} episodes{notes.get(key, '')}")
     print(f"source:        {json.dumps(s['source'])}")
+    return 0
+
+
+def cmd_demos_video(args: argparse.Namespace) -> int:
+    """``bcgail demos video``: one episode's stored observations as a GIF or MP4."""
+    import numpy as np
+
+    from bcgail.data.demonstrations import load_demos
+    from bcgail.video import check_video_path, demo_frames, write_video
+
+    out = check_video_path(args.out)
+    if args.max_frames is not None and args.max_frames < 1:
+        raise UserError(f"--max-frames must be positive, got {args.max_frames}")
+    if args.fps is not None and not args.fps > 0:
+        raise UserError(f"--fps must be positive, got {args.fps}")
+    demos = load_demos(args.file)
+    n = len(demos.episode_lengths)
+    if not 0 <= args.episode < n:
+        raise UserError(f"--episode {args.episode}: {args.file} holds episodes 0 to {n - 1}")
+    start = int(demos.episode_lengths[:args.episode].sum())
+    stop = start + int(demos.episode_lengths[args.episode])
+    if args.max_frames is not None:
+        stop = min(stop, start + args.max_frames)
+    obs = demos.observations[start:stop]
+    frames = demo_frames(obs)
+    fps = args.fps if args.fps is not None else (25.0 if np.asarray(obs).ndim == 4 else 4.0)
+    write_video(out, frames, fps)
+    print(f"wrote {out}: episode {args.episode}, {len(frames)} frames "
+          f"(return {float(demos.episode_returns[args.episode]):.1f})")
     return 0
 
 
@@ -805,7 +857,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.argv = list(sys.argv[1:] if argv is None else argv)
     commands = {"expert": lambda: cmd_train(args, "ppo"),
                 "demos": lambda: {"collect": cmd_demos_collect, "import": cmd_demos_import,
-                                  "info": cmd_demos_info}[args.action](args),
+                                  "info": cmd_demos_info,
+                                  "video": cmd_demos_video}[args.action](args),
                 "train": lambda: cmd_train(args, args.algo), "eval": lambda: cmd_eval(args),
                 "run": lambda: cmd_run(args), "report": lambda: cmd_report(args)}
     try:

@@ -1,4 +1,5 @@
-"""The paper's MuJoCo numbers (Jena, Liu, Sycara, CoRL 2020, Table 1), for comparison.
+"""The paper's MuJoCo numbers (Jena, Liu, Sycara, CoRL 2020, Table 1) and its Car Racing
+table, for comparison.
 
 Returns are mean +- std over the pooled final evaluation episodes of 3 seeds, with the
 paper's own (stronger) experts. Our experts differ, so reports compare expert-normalised
@@ -20,6 +21,10 @@ TABLE1: dict[str, dict[str, float]] = {
                    "Ours": -7.98, "Random": -136.7, "Expert": -3.92},
     "Walker2d-v5": {"BC": 789, "GAIL": 6718, "BC+GAIL": 712, "RED": 940, "SAIL": 5993,
                     "Ours": 6800, "Random": -3.0, "Expert": 6513},
+    # The Car Racing table (gym CarRacing-v0 from pixels, 20 PPO-expert trajectories,
+    # 1M steps); our pixel env is CarRacingFast-v0.
+    "CarRacingFast-v0": {"BC": 695.36, "GAIL": 419.82, "BC+GAIL": 594.86, "Ours": 732.55,
+                         "Random": -75.01, "Expert": 740.42},
 }
 
 # Our method names (as the shipped suites name them) -> the paper's rows.
@@ -31,6 +36,16 @@ def paper_normalised(task: str, method: str) -> float | None:
     """The paper's expert-normalised score for our ``method`` on ``task``, if it has one."""
     row = PAPER_ROW.get(method)
     table = TABLE1.get(task)
-    if row is None or table is None:
+    if row is None or table is None or row not in table:
         return None
     return (table[row] - table["Random"]) / (table["Expert"] - table["Random"])
+
+
+def paper_return(task: str, row: str) -> float | None:
+    """The paper's mean return on ``task`` for a row of its table (one of our method names,
+    or "Random" / "Expert"), if it has one."""
+    table = TABLE1.get(task)
+    key = PAPER_ROW.get(row, row)
+    if table is None or key not in table:
+        return None
+    return float(table[key])

@@ -1,6 +1,7 @@
 """What a training command shows while it runs: the start line, per-iteration progress
 (a tqdm bar on a terminal, one plain line per ``log_every`` iterations otherwise), an ETA
-that knows about the discriminator warm-up, supervised BC by epoch, and the final
+that knows about the discriminator warm-up, supervised BC (and bc-pretrain-gail's BC
+phase) by epoch, and the final
 evaluation by episode. Everything goes to ``stream`` (stderr): stdout keeps the results.
 """
 
@@ -8,6 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TextIO
 
@@ -155,7 +157,8 @@ class RunProgress(_BarOwner):
 
     def __init__(self, total_steps: int, iterations: int, warmup: Warmup, quiet: bool,
                  log_every: int = 1, stream: TextIO | None = None, tty: bool | None = None,
-                 start_iteration: int = 0, start_steps: int = 0) -> None:
+                 start_iteration: int = 0, start_steps: int = 0,
+                 started: float | None = None) -> None:
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty() if tty is None else tty
         self.quiet, self.log_every = quiet, max(1, log_every)
@@ -164,7 +167,8 @@ class RunProgress(_BarOwner):
         self.warmup = warmup
         self.done = start_steps
         self.last_return: float | None = None
-        self.started = time.monotonic()
+        # ``started`` (a time.monotonic()) lets "elapsed" count from an earlier phase.
+        self.started = time.monotonic() if started is None else started
         self.bar = None
         if self.tty and not quiet:
             from tqdm import tqdm
@@ -200,8 +204,9 @@ class RunProgress(_BarOwner):
         post = self._fields(row)
         if self.bar is not None:
             self.bar.update(steps - self.done)
-            # ", k=v, ..." after the elapsed time; tqdm's own ETA assumes a constant rate.
-            self.bar.set_postfix_str(", " + ", ".join(f"{k} {v}" for k, v in post.items()),
+            # "k v, ..." after the elapsed time; tqdm's own ETA assumes a constant rate.
+            # (No leading ", ": tqdm puts one before a postfix itself.)
+            self.bar.set_postfix_str(", ".join(f"{k} {v}" for k, v in post.items()),
                                      refresh=True)
         elif not self.quiet:
             j = int(row["iteration"])
@@ -222,18 +227,23 @@ class EpochProgress(_BarOwner):
     shows the maximum instead."""
 
     def __init__(self, max_epochs: int, patience: int, quiet: bool, log_every: int = 1,
-                 stream: TextIO | None = None, tty: bool | None = None) -> None:
+                 stream: TextIO | None = None, tty: bool | None = None,
+                 label: str = "") -> None:
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty() if tty is None else tty
         self.quiet, self.log_every = quiet, max(1, log_every)
         self.max_epochs, self.patience = max_epochs, patience
+        # Put before each line (and as the bar's description): names a phase of a longer
+        # run, e.g. bc-pretrain-gail's "BC pretraining: ".
+        self.label = label
         self.started = time.monotonic()
         self.bar = None
         if self.tty and not quiet:
             from tqdm import tqdm
 
             self.bar = tqdm(total=None, unit="epoch", file=self.stream, dynamic_ncols=True,
-                            mininterval=0.5, bar_format="{desc}{n_fmt} epochs [{elapsed}{postfix}]")
+                            mininterval=0.5, desc=label or None,
+                            bar_format="{desc}{n_fmt} epochs [{elapsed}{postfix}]")
 
     def __call__(self, row: dict[str, Any]) -> None:
         """Show one epoch (a row with ``bc_loss``, ``val_loss``, ``best_val_loss``,
@@ -244,11 +254,49 @@ class EpochProgress(_BarOwner):
                 f"{int(row['rises'])}/{self.patience}, max {self.max_epochs} epochs")
         if self.bar is not None:
             self.bar.update(1)
-            self.bar.set_postfix_str(", " + text, refresh=True)
+            self.bar.set_postfix_str(text, refresh=True)  # (tqdm adds the ", " before it)
         elif not self.quiet and ((epoch + 1) % self.log_every == 0):
-            self.stream.write(f"epoch {epoch + 1}  {text}  elapsed "
+            self.stream.write(f"{self.label}epoch {epoch + 1}  {text}  elapsed "
                               f"{_clock(time.monotonic() - self.started)}\n")
             self.stream.flush()
+
+
+class PretrainProgress:
+    """A run that pretrains by BC before its loop (bc-pretrain-gail): the BC epochs through
+    :meth:`epoch` (an :class:`EpochProgress` labelled "BC pretraining: "), then the
+    iterations through ``__call__`` (a :class:`RunProgress`).
+
+    The loop's display is made at its first iteration, when the BC one is closed: on a
+    terminal two bars at once would stack, and the loop's would sit still through BC. The
+    "elapsed" of its plain lines still counts from the start, BC included (a terminal bar's
+    clock starts with its own phase). A resumed run skips BC and goes straight to the
+    iterations.
+    """
+
+    def __init__(self, epochs: EpochProgress, make_run: Callable[[float], RunProgress]
+                 ) -> None:
+        """``make_run(started)`` builds the loop's display, with ``started`` for its
+        elapsed time."""
+        self.epochs, self.make_run = epochs, make_run
+        self.started = time.monotonic()
+        self.run: RunProgress | None = None
+
+    def epoch(self, row: dict[str, Any]) -> None:
+        """Show one BC pretraining epoch (a row as :meth:`EpochProgress.__call__` takes)."""
+        self.epochs(row)
+
+    def __call__(self, row: dict[str, Any]) -> None:
+        """Show one iteration's metrics row (the first one ends the BC display)."""
+        if self.run is None:
+            self.epochs.close()
+            self.run = self.make_run(self.started)
+        self.run(row)
+
+    def close(self) -> None:
+        """End whichever bar is open."""
+        self.epochs.close()
+        if self.run is not None:
+            self.run.close()
 
 
 class EvalProgress(_BarOwner):

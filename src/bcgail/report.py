@@ -29,7 +29,7 @@ import numpy as np
 from bcgail.atomic import write_atomic
 from bcgail.errors import UserError
 from bcgail.metrics import steps_to_reach
-from bcgail.paper import paper_normalised
+from bcgail.paper import paper_normalised, paper_return
 from bcgail.scores import normalized_score
 from bcgail.suite import parse_run_key
 
@@ -232,6 +232,55 @@ def smooth(curve: np.ndarray, window: int, counts: np.ndarray | None = None) -> 
 def first_reach(r: RunResult, window: int) -> int | None:
     """Env steps at which the smoothed normalised training curve first reaches TARGET."""
     return steps_to_reach(r.steps, r.normalise(smooth(r.curve, window, r.episodes)), TARGET)
+
+
+def reach_level(r: RunResult, level: float, window: int) -> int | None:
+    """Env steps at which the smoothed raw training curve first reaches ``level``."""
+    return steps_to_reach(r.steps, smooth(r.curve, window, r.episodes), level)
+
+
+def gail_reference_section(results: list[RunResult], tasks: list[str], methods: list[str],
+                           window: int, reference: str = "gail") -> list[str]:
+    """Per task, the env steps each method's training curve needs to reach the reference
+    method's final score (the mean of its seeds' final evaluations), and how many times
+    fewer than the reference's own: the paper's "N x more sample efficient than GAIL".
+    Nothing when no task has the reference method."""
+    levels = {t: float(np.mean([np.mean(r.returns) for r in _runs(results, t, reference)]))
+              for t in tasks if _runs(results, t, reference)}
+    if not levels:
+        return []
+    shown = [t for t in tasks if t in levels]
+    lines = [f"## Steps to reach {reference}'s final score", "",
+             f"The level: the mean of {reference}'s final evaluations over its seeds. Steps: "
+             "the median over seeds of the env steps at which the smoothed training curve "
+             "first reaches it (seeds that did / all), and the ratio of "
+             f"{reference}'s median steps to the method's (x: how many times fewer steps); "
+             "never = no seed reached it within its budget; n/a: a method without env "
+             "steps.", "",
+             "| method | " + " | ".join(f"{t} (level {_fmt(levels[t])})" for t in shown) + " |",
+             "|---|" + "---|" * len(shown)]
+
+    def median_steps(task: str, method: str) -> tuple[int | None, int, int]:
+        runs = [r for r in _runs(results, task, method) if r.trains_in_env]
+        hits = [h for h in (reach_level(r, levels[task], window) for r in runs)
+                if h is not None]
+        return (int(np.median(hits)) if hits else None), len(hits), len(runs)
+
+    for method in methods:
+        cells = []
+        for task in shown:
+            steps, hit, n = median_steps(task, method)
+            if n == 0:
+                cells.append("n/a")
+                continue
+            if steps is None:
+                cells.append(f"never (0/{n})")
+                continue
+            ref = median_steps(task, reference)[0]
+            ratio = f", {ref / steps:.1f}x" if ref is not None and steps > 0 else ""
+            cells.append(f"{steps:,} ({hit}/{n}){ratio}")
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    return lines + [""]
 
 
 def area_under_curve(r: RunResult, window: int) -> float:
@@ -513,7 +562,7 @@ def paper_section(results: list[RunResult], tasks: list[str], methods: list[str]
     if not pairs:
         return []
     shown = [t for t in tasks if any(p[0] == t for p in pairs)]
-    lines = ["## Beside the paper (expert-normalised: ours / paper's Table 1)", "",
+    lines = ["## Beside the paper (expert-normalised: ours / the paper's table)", "",
              "| method | " + " | ".join(shown) + " |", "|---|" + "---|" * len(shown)]
     for method in methods:
         if all(paper_normalised(t, method) is None for t in shown):
@@ -528,10 +577,29 @@ def paper_section(results: list[RunResult], tasks: list[str], methods: list[str]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
     lines += ["", "Random = the untrained Gaussian policy (std 1, unclipped actions) on both "
               "sides, as the paper's Random row; * = our demos lack that anchor, so the "
-              "uniform-random one is used.",
-              "", "The paper's experts are stronger than ours and its budgets are 1M (Hopper), "
-              "2M (Reacher) and 3M steps; a suite with smaller budgets compares learning "
-              "speed more than final scores.", ""]
+              "uniform-random one is used.", "",
+              "Raw mean returns (ours / the paper's; the experts and random policies differ, "
+              "so compare the normalised scores above):", "",
+              "| method | " + " | ".join(shown) + " |", "|---|" + "---|" * len(shown)]
+    for method in methods:
+        if all(paper_return(t, method) is None for t in shown):
+            continue
+        cells = []
+        for task in shown:
+            pooled = [x for r in _runs(results, task, method) for x in r.returns]
+            cells.append(f"{_fmt(float(np.mean(pooled))) if pooled else 'n/a'} / "
+                         f"{_fmt(paper_return(task, method))}")
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    for label, row in (("expert", "Expert"), ("random (untrained policy)", "Random")):
+        cells = []
+        for task in shown:
+            r = next(r for r in results if r.task == task)
+            ours = r.expert if row == "Expert" else r.random_gaussian
+            cells.append(f"{_fmt(ours)} / {_fmt(paper_return(task, row))}")
+        lines.append(f"| *{label}* | " + " | ".join(cells) + " |")
+    lines += ["", "The paper's experts are stronger than ours on most tasks, and its budgets "
+              "are 1M (Hopper, Car Racing), 2M (Reacher) and 3M steps; a suite with smaller "
+              "budgets compares learning speed more than final scores.", ""]
     return lines
 
 
@@ -635,6 +703,7 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
                          else f"never (0/{len(runs)})")
             cells.append(_fmt(float(np.mean([area_under_curve(r, window) for r in runs])), 3))
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    lines += gail_reference_section(results, tasks, methods, window)
     figures = plot_curves(results, tasks, methods, out, window, per_seed)
     lines += ["", "## Curves", "",
               f"Training return per task ({_band_text(per_seed)}; the legend gives each "

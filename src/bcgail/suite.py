@@ -21,6 +21,9 @@ A suite is a TOML file::
 Every (task, method, seed) is one run, configured by the env's own defaults
 (:meth:`TrainConfig.for_env`), then ``defaults``, the task's fields, the method's fields
 and the seed, in that order. Its directory is ``OUT/<env>/<method>/seed<k>``.
+
+The shipped suites are package data, ``src/bcgail/suites/<name>.toml``; ``bcgail run``
+takes their names as well as paths to suite files of your own.
 """
 
 from __future__ import annotations
@@ -28,13 +31,29 @@ from __future__ import annotations
 import dataclasses
 import tomllib
 from dataclasses import dataclass, fields
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from bcgail.config import TrainConfig
 from bcgail.errors import UserError
 
-SUITES_DIR = Path(__file__).resolve().parents[2] / "suites"
+
+def suites_dir() -> Path:
+    """The folder of the shipped suites, the package's ``suites/`` (package data).
+
+    Found through :mod:`importlib.resources` like the shipped demos
+    (:func:`bcgail.shipped.data_dir`), so that a wheel finds them as a checkout does.
+    """
+    # A regular install is on disk, so files() is a Path; zipped installs are not
+    # supported (see bcgail.shipped).
+    return Path(str(resources.files("bcgail") / "suites"))
+
+
+def shipped_suites() -> list[str]:
+    """The names of the shipped suites (what ``bcgail run NAME`` takes), sorted."""
+    root = suites_dir()
+    return sorted(p.stem for p in root.glob("*.toml")) if root.is_dir() else []
 
 
 @dataclass(frozen=True)
@@ -77,16 +96,17 @@ class Suite:
 
 
 def resolve_suite_path(name_or_path: str) -> Path:
-    """A suite file path, or the shipped suite of that name under ``suites/``."""
+    """A suite file path, or the path of the shipped suite of that name
+    (:func:`shipped_suites`); a file of that name wins over a shipped suite."""
     path = Path(name_or_path)
     if path.is_file():
         return path
-    shipped = SUITES_DIR / f"{name_or_path}.toml"
-    if shipped.is_file():
+    shipped = suites_dir() / f"{name_or_path}.toml"
+    # Only a bare name picks a shipped suite: "x/tiny" is a path that does not exist.
+    if path.name == name_or_path and shipped.is_file():
         return shipped
-    known = sorted(p.stem for p in SUITES_DIR.glob("*.toml")) if SUITES_DIR.is_dir() else []
-    raise UserError(f"no suite file {name_or_path!r}; pass a .toml path or one of: "
-                    f"{', '.join(known) or '(none shipped)'}")
+    raise UserError(f"no suite file {name_or_path!r}; pass a .toml path or the name of a "
+                    f"shipped suite: {', '.join(shipped_suites()) or '(none shipped)'}")
 
 
 def _fields(table: dict[str, Any], where: str, allowed: set[str]) -> dict[str, Any]:

@@ -171,12 +171,14 @@ def check_image_settings(config: TrainConfig, method: Method, observation_space:
 
 
 def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = None,
-        tensorboard: bool = True, on_eval: Callable[[int, float], None] | None = None
-        ) -> dict[str, Any]:
+        tensorboard: bool = True, on_eval: Callable[[int, float], None] | None = None,
+        on_bc_epoch: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Train, save ``policy.pt``, evaluate, write ``final.json``; return the final record.
 
     ``on_iteration(row)`` sees each iteration's (or BC epoch's) metrics, ``on_eval(k,
-    return)`` each episode of the final evaluation.
+    return)`` each episode of the final evaluation, ``on_bc_epoch(row)`` each epoch of a
+    BC pretraining phase (bc-pretrain-gail; a row like supervised BC's, see
+    :func:`_pretrain_row`), which writes no metrics rows of its own.
     """
     cfg, method, out, demos = prep.config, prep.method, prep.out, prep.demos
     # The nets are tiny: one thread avoids the contention (and spin-waiting) that several
@@ -204,7 +206,7 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
             # (pure BC takes no environment steps while it learns)
         else:
             agent, env_steps = _run_loop(cfg, method, demos, rng, generator, logger,
-                                         on_iteration, out, checkpoint)
+                                         on_iteration, out, checkpoint, on_bc_epoch)
     finally:
         logger.close()
     agent.save(out / "policy.pt")
@@ -250,14 +252,19 @@ def _spaces(env_id: str) -> tuple[Any, Any]:
 def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
               rng: np.random.Generator, generator: torch.Generator, logger: MetricsLogger,
               on_iteration: Callable[[dict[str, Any]], None] | None, out: Path,
-              checkpoint: dict[str, Any] | None) -> tuple[Agent, int]:
+              checkpoint: dict[str, Any] | None,
+              on_bc_epoch: Callable[[dict[str, Any]], None] | None = None
+              ) -> tuple[Agent, int]:
     envs = make_vec_env(cfg.env, cfg.n_envs, cfg.seed, cfg.env_workers)
     agent = Agent.for_spaces(envs.single_observation_space, envs.single_action_space,
                              shared=cfg.shared_trunk, encoder=cfg.encoder,
                              cnn=cfg.cnn or "small")  # (prepare refused images without one)
     if method.pretrain_bc and checkpoint is None:
         assert demos is not None
-        _fit_bc(cfg, agent, demos, generator, out)  # a resumed run has these weights already
+        # A resumed run has these weights already. The epochs are only shown: they are in
+        # bc_history.csv, and metrics.csv keeps one row per loop iteration.
+        _fit_bc(cfg, agent, demos, generator, out,
+                None if on_bc_epoch is None else lambda rec: on_bc_epoch(_pretrain_row(rec)))
     learner_config = LearnerConfig(lr=cfg.lr, epochs=cfg.epochs, minibatches=cfg.minibatches,
                                    value_coef=cfg.value_coef, entropy_coef=cfg.entropy_coef,
                                    max_grad_norm=cfg.max_grad_norm, adam_eps=cfg.adam_eps,
@@ -293,6 +300,14 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
     loop.run(log)
     envs.close()
     return agent, loop.env_steps
+
+
+def _pretrain_row(rec: dict[str, float]) -> dict[str, Any]:
+    """A pretraining epoch of :func:`_fit_bc` under the names supervised BC's progress rows
+    use (``iteration`` = epoch, ``bc_loss`` = train loss), so one display shows both."""
+    return {"iteration": rec["epoch"], "bc_loss": rec["train_loss"],
+            "val_loss": rec["val_loss"], "best_val_loss": rec["best_val_loss"],
+            "best_epoch": rec["best_epoch"], "rises": rec["rises"]}
 
 
 def bc_term_factory(batch_size: int, generator: torch.Generator

@@ -119,3 +119,24 @@ def write_video(path: Path, frames: list[np.ndarray], fps: float) -> None:
         # libx264 wants even sizes; the MuJoCo frames are 480 x 360, grids multiples of 24.
         iio.imwrite(tmp, stack, fps=fps, codec="libx264", macro_block_size=8)
     os.replace(tmp, path)
+
+
+def demo_frames(observations: np.ndarray, scale: int = 1) -> list[np.ndarray]:
+    """RGB pictures of one episode's stored observations, for ``bcgail demos video``.
+
+    Frame stacks ``(T, C, H, W)`` of uint8 grey images (CarRacingFast-v0) show their last,
+    newest frame, grey to RGB, enlarged ``scale`` times; Key-Door grids ``(T, N, N)`` of
+    object ids are drawn as :func:`grid_frame` does. Other observations (state vectors)
+    hold no picture: :class:`UserError`.
+    """
+    obs = np.asarray(observations)
+    if obs.ndim == 4 and obs.dtype == np.uint8:
+        grey = obs[:, -1]
+        big = np.repeat(np.repeat(grey, scale, axis=1), scale, axis=2)
+        return list(np.repeat(big[..., None], 3, axis=-1))
+    # Grid demos may store the object ids as floats; ids are whole numbers either way.
+    if obs.ndim == 3 and np.array_equal(obs, np.round(obs)) and obs.min() >= 0:
+        return [grid_frame(o) for o in obs]
+    raise UserError(f"observations of shape {obs.shape[1:]} are not pictures; `demos video` "
+                    "draws pixel and grid demos only (for MuJoCo, record a run with "
+                    "`bcgail eval RUN --video FILE`)")

@@ -186,3 +186,22 @@ def test_supervised_bc_logs_epochs(pendulum_demos_file: Path, tmp_path: Path) ->
     events.Reload()
     steps = [e.step for e in events.Scalars("val_loss")]
     assert steps == list(range(len(history) - 1))  # one point per epoch, not all at 0
+
+
+def test_bc_pretraining_logs_epochs_before_the_iterations(pendulum_demos_file: Path,
+                                                          tmp_path: Path) -> None:
+    out = tmp_path / "pre"
+    proc = bcgail("train", "--algo", "bc-pretrain-gail", "--env", "Pendulum-v1", "--demos",
+                  str(pendulum_demos_file), "--bc-epochs", "4", "--steps", "512",
+                  "--log-every", "2", "--out", str(out), *TINY)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.splitlines()
+    epochs = [i for i, line in enumerate(lines) if line.startswith("BC pretraining: epoch ")]
+    history = (out / "bc_history.csv").read_text().splitlines()[1:]
+    # Every 2nd epoch (--log-every applies to both phases), all before the first iteration.
+    assert [lines[i].split()[3] for i in epochs] == [str(k) for k in range(2, len(history) + 1, 2)]
+    assert epochs and max(epochs) < min(i for i, line in enumerate(lines)
+                                        if line.startswith("iter "))
+    assert "best val" in lines[epochs[0]] and "max 4 epochs" in lines[epochs[0]]
+    # The epochs are shown, not logged: metrics.csv keeps one row per loop iteration.
+    assert len((out / "metrics.csv").read_text().splitlines()) == 2

@@ -1,5 +1,6 @@
 """An install that is not a checkout: build a wheel, install it into a fresh virtual
-environment outside the repository, and train from the demonstrations inside the wheel."""
+environment outside the repository, and train from the demonstrations inside the wheel
+and list a suite shipped inside it."""
 
 from __future__ import annotations
 
@@ -51,6 +52,7 @@ def test_wheel_holds_the_shipped_data(wheel: Path) -> None:
         assert f"bcgail/assets/{env_id}/demos.npz" in names
     assert "bcgail/assets/Hopper-v5/expert/policy.pt" in names
     assert "bcgail/assets/Hopper-v5/expert/config.json" in names
+    assert {"bcgail/suites/paper-mujoco.toml", "bcgail/suites/tiny.toml"} <= names
 
 
 def test_installed_wheel_trains_from_its_own_demos(wheel: Path, tmp_path: Path) -> None:
@@ -87,3 +89,11 @@ def test_installed_wheel_trains_from_its_own_demos(wheel: Path, tmp_path: Path) 
     assert final["env_steps"] == 2048
     assert final["episodes"] == 2
     assert final["expert_return"] == pytest.approx(3402.4, abs=0.1)
+    # A shipped suite resolves by name from the installed package (no suites/ folder of a
+    # checkout here); --list stops before --out is touched.
+    listed = subprocess.run([str(venv / "bin" / "bcgail"), "run", "tiny", "--list", "--out",
+                             "suite"], cwd=work, env=env, capture_output=True, text=True,
+                            timeout=120)
+    assert listed.returncode == 0, listed.stderr[-2000:]
+    assert listed.stdout.splitlines()[0] == "CartPole-v1/ppo/seed0  algo=ppo steps=2048"
+    assert not (work / "suite").exists()

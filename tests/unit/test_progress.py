@@ -8,8 +8,8 @@ import pytest
 
 from bcgail.algos.registry import METHODS
 from bcgail.config import TrainConfig
-from bcgail.progress import (EpochProgress, EvalProgress, IterationEta, RunProgress, Warmup,
-                             start_line, warmup_for)
+from bcgail.progress import (EpochProgress, EvalProgress, IterationEta, PretrainProgress,
+                             RunProgress, Warmup, start_line, warmup_for)
 
 
 def test_start_line_names_defaults_and_rounding() -> None:
@@ -90,6 +90,24 @@ def test_epoch_and_eval_lines() -> None:
     assert lines[0] == "evaluating: 2 episodes ..."
     assert lines[1].startswith("evaluated 2 episodes in ")
     assert ev.returns == [1.0, 3.0]
+
+
+def test_pretraining_epochs_then_the_iterations_one_bar_at_a_time() -> None:
+    out = io.StringIO()
+    show = PretrainProgress(
+        EpochProgress(50, 10, quiet=False, stream=out, tty=True, label="BC pretraining: "),
+        lambda started: RunProgress(500, 5, Warmup(), quiet=False, stream=out, tty=True,
+                                    started=started))
+    show.epoch({"iteration": 0, "bc_loss": 0.5, "val_loss": 0.7, "best_val_loss": 0.7,
+                "best_epoch": 0, "rises": 0})
+    assert show.run is None  # no loop bar under the BC one yet
+    assert "BC pretraining: 1 epochs" in out.getvalue() and "best val 0.7000" in out.getvalue()
+    show(_row(0, 1.0))
+    assert show.epochs.bar is None and show.run is not None
+    assert show.run.started == show.started  # elapsed counts BC's time too
+    show.close()
+    assert "100/500" in out.getvalue()
+    assert ", ," not in out.getvalue()  # tqdm puts the ", " before a postfix itself
 
 
 def test_bar_on_a_terminal_shows_the_eta() -> None:

@@ -33,6 +33,10 @@ def test_paper_section_sets_our_scores_beside_theirs() -> None:
     # mean of 0.5 and 0.7 against 3539 / 3578; * = no untrained-policy anchor, the
     # uniform one was used
     assert row == "| bc-gail | 0.60* / 0.99 |"
+    # The raw table: our pooled mean (1500, 1500, 2100, 2100) beside the paper's 3554.
+    assert [line for line in lines if line.startswith("| bc-gail")][1] == \
+        "| bc-gail | 1800.0 / 3554.0 |"
+    assert "| *expert* | 3000.0 / 3593.0 |" in lines
     assert not any(line.startswith("| mine") for line in lines)  # not in the paper
     # With the untrained-policy anchor (the paper's definition of random) ours uses it:
     # (1500 - (-600)) / (3000 - (-600)) = 0.583, (2100 + 600) / 3600 = 0.75.
@@ -183,3 +187,26 @@ def test_the_report_names_the_commits_its_runs_used() -> None:
 
     line = commits_line([run("ca1a40d"), run("ca1a40d"), run("e768234+dirty"), run(None)])
     assert line == "Code: ca1a40d (2 runs), e768234+dirty (1 run), unrecorded (1 run)."
+
+
+def test_steps_to_reach_gails_final_score_and_the_ratio() -> None:
+    from bcgail.report import gail_reference_section
+
+    steps = np.arange(1, 11) * 100
+
+    def run(method: str, seed: int, curve: list[float], final: float) -> RunResult:
+        return RunResult("T", method, seed, [final], 10.0, 0.0, steps,
+                         np.array(curve, dtype=float), 1000)
+
+    gail_curve = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+    fast = [0, 5, 9, 9, 9, 9, 9, 9, 9, 9]
+    results = [run("gail", 0, gail_curve, 8.0), run("gail", 1, gail_curve, 8.0),
+               run("bc-gail", 0, fast, 9.0), run("slow", 0, [0.0] * 10, 1.0)]
+    lines = gail_reference_section(results, ["T"], ["gail", "bc-gail", "slow"], window=1)
+    rows = {line.split(" |")[0][2:]: line for line in lines if line.startswith("| ")}
+    assert "T (level 8.0)" in rows["method"]
+    # gail first reaches 8 at its 9th point (900 steps); bc-gail at its 3rd (300): 3.0x.
+    assert rows["gail"] == "| gail | 900 (2/2), 1.0x |"
+    assert rows["bc-gail"] == "| bc-gail | 300 (1/1), 3.0x |"
+    assert rows["slow"] == "| slow | never (0/1) |"
+    assert gail_reference_section(results, ["T"], ["bc-gail"], 1, reference="red") == []

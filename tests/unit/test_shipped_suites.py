@@ -1,14 +1,18 @@
-"""Every suite under ``suites/`` parses and validates, and the lite ablations match theirs."""
+"""Every shipped suite (``src/bcgail/suites/``) parses and validates, and the lite
+ablations match theirs."""
 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
-from bcgail.suite import SUITES_DIR, load_suite
+import bcgail
+from bcgail.errors import UserError
+from bcgail.suite import load_suite, resolve_suite_path, shipped_suites, suites_dir
 
-SHIPPED = sorted(p.stem for p in SUITES_DIR.glob("*.toml"))
+SHIPPED = shipped_suites()
 
 
 def test_the_documented_suites_are_shipped() -> None:
@@ -17,6 +21,21 @@ def test_the_documented_suites_are_shipped() -> None:
                  "ablation-alpha-lite", "frozen-discriminator-lite", "keydoor",
                  "keydoor-lite", "tiny"):
         assert name in SHIPPED
+
+
+def test_suites_are_package_data_and_names_resolve(tmp_path: Path) -> None:
+    # Inside the package, not beside it: a wheel carries them (tests/integration/test_wheel.py).
+    assert suites_dir() == Path(bcgail.__file__).resolve().parent / "suites"
+    assert resolve_suite_path("tiny") == suites_dir() / "tiny.toml"
+    own = tmp_path / "tiny.toml"
+    own.write_text((suites_dir() / "tiny.toml").read_text())
+    assert resolve_suite_path(str(own)) == own  # a path still works
+    with pytest.raises(UserError, match="no suite file 'no-such'") as info:
+        resolve_suite_path("no-such")
+    assert all(name in str(info.value) for name in SHIPPED)
+    # Only a bare name is looked up among the shipped suites.
+    with pytest.raises(UserError, match="no suite file"):
+        resolve_suite_path(str(tmp_path / "tiny"))
 
 
 @pytest.mark.parametrize("name", SHIPPED)

@@ -81,12 +81,10 @@ def record_demos(env_id: str, act: Callable[[np.ndarray], Any] | None, episodes:
     env.close()
     rand = random_returns(env_id, random_episodes)
     meta["random_return"] = {"mean": rand.mean, "std": rand.std, "episodes": random_episodes}
-    if not stack:
-        # Pixel envs get this anchor later (with_gaussian_anchor): the untrained policy
-        # it measures is the CNN agent's, and an MLP on 36,864 pixel inputs is not it.
-        gauss = gaussian_random_returns(env_id, random_episodes)
-        meta["random_gaussian_return"] = {"mean": gauss.mean, "std": gauss.std,
-                                          "episodes": random_episodes}
+    # The untrained policy of pixel envs is the (small) CNN agent's.
+    gauss = gaussian_random_returns(env_id, random_episodes)
+    meta["random_gaussian_return"] = {"mean": gauss.mean, "std": gauss.std,
+                                      "episodes": random_episodes}
     actions = np.asarray(act_rows, dtype=np.int64 if discrete else np.float32)
     lengths = np.asarray(result.lengths, np.int64)
     observations = (stack_frames(np.stack(obs_rows), lengths, stack) if stack
