@@ -316,6 +316,11 @@ def iqm_intervals(scores: dict[str, np.ndarray], reps: int = 2000, seed: int = 0
             for m in scores}
 
 
+def _seeds(n: int) -> str:
+    """``1 seed``, ``3 seeds``: a legend's count."""
+    return f"{n} seed{'' if n == 1 else 's'}"
+
+
 def _fmt(x: float | None, digits: int = 1) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else \
         f"{x:.{digits}f}"
@@ -420,7 +425,7 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
                 # Fitted offline (bc): its final evaluation, as a level to compare with.
                 ax.axhline(float(np.mean([x for r in runs for x in r.returns])),
                            color=colour, linestyle="-.", linewidth=width,
-                           label=f"{method} (offline; final evaluation, {len(runs)} seeds)")
+                           label=f"{method} (offline; final evaluation, {_seeds(len(runs))})")
                 continue
             steps, curves = _stack(runs, [smooth(r.curve, window, r.episodes) for r in runs])
             with warnings.catch_warnings():
@@ -432,7 +437,7 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
             # the line would not show at all.
             marker = "o" if np.isfinite(mean).sum() < 3 else None
             ax.plot(steps, mean, color=colour, linewidth=width, marker=marker,
-                    label=f"{method} ({len(runs)} seeds)", zorder=3 if method == "bc-gail" else 2)
+                    label=f"{method} ({_seeds(len(runs))})", zorder=3 if method == "bc-gail" else 2)
             if per_seed:
                 for curve in curves:
                     ax.plot(steps, curve, color=colour, linewidth=0.7, alpha=0.45)
@@ -477,7 +482,7 @@ def plot_signals(results: list[RunResult], tasks: list[str], methods: list[str],
                     low, high = np.nanmin(arr, axis=0), np.nanmax(arr, axis=0)
                 colour = method_colour(method)
                 ax.plot(steps, mean, color=colour, linewidth=_line_width(method),
-                        label=f"{method} ({len(runs)} seeds)")
+                        label=f"{method} ({_seeds(len(runs))})")
                 ax.fill_between(steps, low, high, color=colour, alpha=0.15, linewidth=0)
                 drawn = True
         if not drawn:

@@ -154,3 +154,15 @@ def test_image_settings_refused(tmp_path: Path, args: list[str], fragment: str) 
     proc = bcgail(*full, "--out", str(tmp_path / "run"))
     assert_clean_error(proc, fragment)
     assert not (tmp_path / "run").exists()
+
+
+def test_validation_loss_in_chunks_equals_the_one_pass_loss() -> None:
+    from bcgail.algos.bc import bc_loss, validation_loss
+    from bcgail.nets.policy import ActorCritic
+
+    torch.manual_seed(0)
+    policy = ActorCritic(6, 2, False)
+    obs, actions = torch.randn(1000, 6), torch.randn(1000, 2)
+    whole = float(bc_loss(policy, obs, actions))
+    assert validation_loss(policy, obs, actions) == whole  # one chunk: the same pass
+    assert validation_loss(policy, obs, actions, chunk=64) == pytest.approx(whole, rel=1e-5)

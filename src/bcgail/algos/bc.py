@@ -30,6 +30,23 @@ def bc_loss(policy: ActorCritic, obs: torch.Tensor, actions: torch.Tensor) -> to
     return -logp.mean()
 
 
+def validation_loss(policy: ActorCritic, obs: torch.Tensor, actions: torch.Tensor,
+                    chunk: int = 4096) -> float:
+    """:func:`bc_loss` over a whole validation set, ``chunk`` rows at a time.
+
+    One pass over the 5,000-odd stacked frames of the CarRacing demos' validation part
+    would make a float copy of all their pixels (about 0.8 GB) at once; a set of at most
+    ``chunk`` rows (every MuJoCo one) is one pass, as before, so its value is unchanged.
+    """
+    if len(obs) <= chunk:
+        return float(bc_loss(policy, obs, actions))
+    total = 0.0
+    for start in range(0, len(obs), chunk):
+        logp, _ = policy.log_prob_entropy(obs[start:start + chunk], actions[start:start + chunk])
+        total += float(logp.sum())
+    return -total / len(obs)
+
+
 class BCTerm:
     """The extra policy loss ``alpha * L_BC`` on a fresh expert minibatch per call.
 
@@ -118,7 +135,7 @@ def train_bc(policy: ActorCritic, obs: np.ndarray, actions: np.ndarray, train_ro
             total += loss.detach()
             batches += 1
         with torch.no_grad():
-            val = float(bc_loss(policy, x_val, y_val))
+            val = validation_loss(policy, x_val, y_val)
         record = {"epoch": epoch, "train_loss": float(total) / batches, "val_loss": val}
         history.append(record)
         if on_epoch is not None:
