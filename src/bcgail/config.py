@@ -31,6 +31,9 @@ CARRACING_DEFAULTS: dict[str, Any] = {
     "normalize_reward": True, "disc_batch": 32, "disc_epochs": 5,
     "disc_warmup_iterations": 0, "n_demos": 20, "steps": 1_000_000, "cnn": "small"}
 DISC_ACTIONS = ("executed", "sampled")
+DISC_ACTION_INPUTS = ("concat", "head")
+CRITIC_CENTRES = ("midpoint", "expert")  # bcgail.rewards.wasserstein.CENTRES
+DISC_REWARD_TIMINGS = ("after", "before")
 PRETRAIN_OBS = ("frozen", "raw")
 OPTIMIZERS = ("adam", "rmsprop")
 LR_SCHEDULES = ("linear", "constant")
@@ -139,6 +142,29 @@ class TrainConfig:
     # (clipped to the bounds, like the expert's recorded actions) or "sampled" (the raw
     # Gaussian sample, as in the authors' code)
     disc_actions: str = "executed"
+    # how the discriminator / critic reads a discrete action: "concat" (one-hot, joined to
+    # the state's input or features) or "head" (one output per action, d(s, a) = net(s)[a]:
+    # on the grid world the concatenated action was nearly ignored; needs discrete actions)
+    disc_action_input: str = "concat"
+    # Wasserstein critic with disc_action_input=head only: weight of a further critic loss
+    # term that treats the expert's states with every action (uniformly) as negatives,
+    # ``w * mean(mean_a d(s_E, a) - d(s_E, a_E))``, so the critic ranks the expert's action
+    # above the others in the same state (0: off, the plain WGAN critic). Note: a
+    # classification-like use of the expert's actions inside the critic
+    critic_action_negatives: float = 0.0
+    # the Wasserstein reward's centre m in coef * (d - m): "midpoint" of the expert's and the
+    # policy's mean critic values, or "expert" (the expert's mean: expert-like pairs earn
+    # about 0 and the rest less, so an agent gains nothing by prolonging an episode)
+    critic_centre: str = "midpoint"
+    # which discriminator / critic scores a rollout: "after" its update on that rollout
+    # (the authors' code), or "before" it (the previous iteration's): a critic just pushed
+    # down on exactly the pairs it then scores penalises whatever the policy did, which on
+    # the grid world drove the policy to uniform actions
+    disc_reward_timing: str = "after"
+    # the discriminator / critic trains on the policy pairs of this many latest rollouts
+    # (1: only the current one, the authors' code); more smooths the adversary that the
+    # policy chases
+    disc_replay: int = 1
     # bc-pretrain-gail's observations: "frozen" (the filter is fitted to the expert states
     # for BC and kept for GAIL) or "raw" (BC on raw states, then a fresh running filter
     # for GAIL, as in the authors' code)
@@ -229,7 +255,7 @@ class TrainConfig:
         positive = ["n_demos", "steps", "n_envs", "n_steps", "epochs", "minibatches",
                     "bc_batch", "disc_hidden", "disc_batch", "disc_epochs", "bc_epochs",
                     "bc_patience", "eval_episodes", "disc_warmup_epochs", "red_hidden",
-                    "red_out_dim", "red_epochs"]
+                    "red_out_dim", "red_epochs", "disc_replay"]
         for name in positive:
             value = getattr(self, name)
             if value <= 0:
@@ -258,6 +284,9 @@ class TrainConfig:
             raise UserError(f"unknown preset {self.preset!r}; choose one of "
                             f"{', '.join(PRESETS)}")
         for name, allowed in (("disc_actions", DISC_ACTIONS), ("pretrain_obs", PRETRAIN_OBS),
+                              ("disc_action_input", DISC_ACTION_INPUTS),
+                              ("critic_centre", CRITIC_CENTRES),
+                              ("disc_reward_timing", DISC_REWARD_TIMINGS),
                               ("optimizer", OPTIMIZERS), ("lr_schedule", LR_SCHEDULES)):
             if getattr(self, name) not in allowed:
                 raise UserError(f"--{name.replace('_', '-')} must be one of "
@@ -293,3 +322,11 @@ class TrainConfig:
         for name in ("entropy_coef", "value_coef", "grad_penalty"):
             if getattr(self, name) < 0:
                 raise UserError(f"--{name.replace('_', '-')} must be non-negative")
+        if not self.critic_action_negatives >= 0 or not math.isfinite(
+                self.critic_action_negatives):
+            raise UserError(f"--critic-action-negatives must be a non-negative number, got "
+                            f"{self.critic_action_negatives}")
+        if self.critic_action_negatives and (self.critic != "wasserstein"
+                                             or self.disc_action_input != "head"):
+            raise UserError("--set critic_action_negatives needs --critic wasserstein and "
+                            "--set disc_action_input=head")

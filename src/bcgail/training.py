@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 
@@ -122,6 +123,10 @@ def prepare(config: TrainConfig, out: str | Path) -> Prepared:
     if config.disc_encoder == "conv" and grid_shape(env.observation_space) is None:
         raise UserError(f"--set disc_encoder=conv needs a 2-D grid of object ids, not "
                         f"observations {env.observation_space}; use disc_encoder=mlp")
+    if config.disc_action_input == "head" and not isinstance(env.action_space,
+                                                             gym.spaces.Discrete):
+        raise UserError(f"--set disc_action_input=head needs discrete actions, not "
+                        f"{env.action_space}; use disc_action_input=concat")
     demos = None
     if method.needs_demos:
         if config.demos is None:
@@ -282,7 +287,8 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
                             n_steps=cfg.n_steps, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda,
                             normalize_reward=cfg.normalize_reward,
                             freeze_obs_norm_at=cfg.freeze_obs_norm_at,
-                            reward_actions=cfg.disc_actions)
+                            reward_actions=cfg.disc_actions,
+                            reward_before_update=cfg.disc_reward_timing == "before")
     loop = OnPolicyLoop(envs, agent, learner, reward_model, schedule_for(cfg, method), expert,
                         settings, rng, generator, cfg.seed,
                         extra_loss=bc_term_factory(cfg.bc_batch, generator)
@@ -328,21 +334,25 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
     categories = obs_categories(observation_space)
     disc_encoder = cfg.encoder if cfg.disc_encoder is None else cfg.disc_encoder
     grid = grid_shape(observation_space) if disc_encoder == "conv" else None
+    action_head = cfg.disc_action_input == "head"
 
     def discriminator() -> GAILDiscriminator:
         config = DiscriminatorConfig(hidden=cfg.disc_hidden, lr=cfg.disc_lr,
                                      batch_size=cfg.disc_batch, grad_penalty=cfg.grad_penalty,
                                      warmup_iterations=cfg.disc_warmup_iterations,
                                      warmup_epochs=cfg.disc_warmup_epochs,
-                                     epochs=cfg.disc_epochs)
+                                     epochs=cfg.disc_epochs, replay=cfg.disc_replay)
         if cfg.critic == "wasserstein":
             return WassersteinCritic(obs_dim, act_dim, discrete, config, generator,
                                      cfg.imitation_coef, not cfg.frozen_discriminator,
-                                     categories, grid)
+                                     categories, grid, action_head=action_head,
+                                     action_negatives=cfg.critic_action_negatives,
+                                     centre=cfg.critic_centre)
         return GAILDiscriminator(obs_dim, act_dim, discrete, config, generator,
                                  trainable=not cfg.frozen_discriminator,
                                  obs_categories=categories, grid=grid,
-                                 image=image_shape(observation_space), cnn=cfg.cnn or "small")
+                                 image=image_shape(observation_space), cnn=cfg.cnn or "small",
+                                 action_head=action_head)
 
     def red() -> RED:
         return RED(obs_dim, act_dim, discrete,

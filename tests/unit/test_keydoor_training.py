@@ -237,3 +237,212 @@ def test_large_minibatches_in_chunks_give_the_same_update(monkeypatch) -> None:
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
     for key in ("policy_loss", "value_loss", "entropy"):
         assert m_chunked[key] == pytest.approx(m_one[key], rel=1e-5)
+
+
+def test_disc_action_input_head_scores_each_action_from_the_state() -> None:
+    from bcgail.algos.registry import method_for
+    from bcgail.nets.grid import ActionHead, GridPairNet
+    from bcgail.training import make_reward_model
+
+    env = KeyDoorVectorEnv(1, 8)
+    spaces = env.single_observation_space, env.single_action_space
+    assert TrainConfig().disc_action_input == "concat"  # the default, MuJoCo's included
+    config = TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail", disc_action_input="head")
+    config.validate()
+    critic = make_reward_model(config, method_for("gail"), *spaces,
+                               torch.Generator().manual_seed(0))
+    assert isinstance(critic.net, GridPairNet) and critic.net.action_head
+    assert critic.net.head[-1].out_features == 6  # one output per action
+    obs = np.random.default_rng(0).integers(0, 9, size=(5, 64)).astype(np.float32)
+    per_action = np.stack([critic.logits(Pairs(obs, np.full(5, a))).numpy()
+                           for a in range(6)], 1)
+    with torch.no_grad():
+        x = torch.nn.functional.one_hot(torch.as_tensor(obs).long(), 9).flatten(1).float()
+        direct = critic.net.head(critic.net.encoder.from_one_hot(x)).numpy()
+    np.testing.assert_allclose(per_action, direct, rtol=1e-5, atol=1e-6)
+    # A mix of two one-hot actions (the gradient penalty's interpolates) mixes their values.
+    mix = torch.cat([x[:1], torch.tensor([[0.0, 0.25, 0.0, 0.0, 0.75, 0.0]])], dim=1)
+    with torch.no_grad():
+        mixed = float(critic.net(mix))
+    assert mixed == pytest.approx(0.25 * direct[0, 1] + 0.75 * direct[0, 4], rel=1e-5)
+    # The flat-MLP critic gets the same head; the concat default keeps its input layer.
+    flat = make_reward_model(TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail",
+                                                 disc_encoder="mlp", disc_action_input="head"),
+                             method_for("gail"), *spaces, torch.Generator().manual_seed(0))
+    assert isinstance(flat.net, ActionHead) and flat.net.body[0].in_features == 64 * 9
+    assert flat.net.body[-1].out_features == 6
+    with pytest.raises(UserError, match="disc-action-input must be one of concat, head"):
+        TrainConfig.for_env("KeyDoor-8x8-v0", disc_action_input="onehot").validate()
+    from bcgail.overrides import parse_sets, settable_fields
+
+    assert "disc_action_input (str; concat)" in settable_fields()
+    assert parse_sets(["disc_action_input=head"]) == {"disc_action_input": "head"}
+
+
+def test_disc_action_input_head_learns_which_action_the_expert_takes() -> None:
+    # Same states, expert action 1 and policy action 4: only the action tells them apart.
+    torch.manual_seed(0)
+    obs = np.random.default_rng(3).integers(0, 9, size=(512, 36)).astype(np.float32)
+    expert = Pairs(obs, np.ones(512, dtype=np.int64), obs)
+    policy = Pairs(obs, np.full(512, 4, dtype=np.int64), obs)
+    critic = WassersteinCritic(36, 6, True, DiscriminatorConfig(hidden=16, epochs=20,
+                                                                warmup_iterations=0),
+                               torch.Generator().manual_seed(0), obs_categories=9,
+                               grid=(6, 6), action_head=True)
+    metrics = critic.update(policy, expert, iteration=0)
+    assert metrics["critic_gap"] > 0.5
+    env = np.zeros(512)
+    assert critic.reward(expert, env).mean() > 0 > critic.reward(policy, env).mean()
+
+
+def test_disc_action_input_head_is_refused_for_box_actions(tmp_path) -> None:
+    from bcgail.training import prepare
+
+    config = TrainConfig.for_env("Hopper-v5", algo="gail", disc_action_input="head")
+    with pytest.raises(UserError, match="disc_action_input=head needs discrete actions"):
+        prepare(config, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+def test_critic_action_negatives_rank_the_expert_action_in_its_own_state() -> None:
+    # Expert and policy pairs share the states and the action, so the WGAN loss alone has
+    # nothing to tell apart; the negatives term still raises the expert's action (1) above
+    # the other actions in the expert's states.
+    obs = np.random.default_rng(4).integers(0, 9, size=(512, 36)).astype(np.float32)
+    expert = Pairs(obs, np.ones(512, dtype=np.int64), obs)
+    policy = Pairs(obs.copy(), np.ones(512, dtype=np.int64), obs)
+    ranks = {}
+    for weight in (0.0, 1.0):
+        torch.manual_seed(0)
+        critic = WassersteinCritic(36, 6, True, DiscriminatorConfig(hidden=16, epochs=10,
+                                                                    warmup_iterations=0),
+                                   torch.Generator().manual_seed(0), obs_categories=9,
+                                   grid=(6, 6), action_head=True, action_negatives=weight)
+        x = critic._inputs(expert)
+        term = critic.expert_extra_loss(x)
+        if weight == 0.0:
+            assert term is None
+        else:  # w * mean(mean_a d(s, a) - d(s, a_E)) at the initial weights
+            with torch.no_grad():
+                scores = critic.net.scores(x)
+                want = float((scores.mean(1) - scores[:, 1]).mean())
+            assert float(term.detach()) == pytest.approx(want, rel=1e-5, abs=1e-7)
+        critic.update(policy, expert, iteration=0)
+        with torch.no_grad():
+            scores = critic.net.scores(x)
+        ranks[weight] = float((scores.argmax(1) == 1).float().mean())
+    assert ranks[1.0] > 0.95 and ranks[1.0] > ranks[0.0]
+    with pytest.raises(ValueError, match="needs action_head"):
+        WassersteinCritic(36, 6, True, DiscriminatorConfig(), torch.Generator(),
+                          obs_categories=9, grid=(6, 6), action_negatives=1.0)
+    with pytest.raises(UserError, match="critic_action_negatives needs"):
+        TrainConfig.for_env("KeyDoor-8x8-v0", critic_action_negatives=1.0).validate()
+    with pytest.raises(UserError, match="critic-action-negatives must be a non-negative"):
+        TrainConfig.for_env("KeyDoor-8x8-v0", disc_action_input="head",
+                            critic_action_negatives=-1.0).validate()
+    TrainConfig.for_env("KeyDoor-8x8-v0", disc_action_input="head",
+                        critic_action_negatives=0.5).validate()
+
+
+def test_critic_centre_expert_centres_the_reward_on_the_experts_mean() -> None:
+    rewards = {}
+    for centre in ("midpoint", "expert"):
+        torch.manual_seed(0)
+        critic = WassersteinCritic(36, 6, True, DiscriminatorConfig(hidden=16, epochs=5,
+                                                                    warmup_iterations=0),
+                                   torch.Generator().manual_seed(0), coef=0.5,
+                                   obs_categories=9, grid=(6, 6), centre=centre)
+        expert, policy = grid_pairs(256, 0, 1), grid_pairs(256, 1, 4)
+        metrics = critic.update(policy, expert, iteration=0)
+        want = metrics["critic_expert"] if centre == "expert" else 0.5 * (
+            metrics["critic_expert"] + metrics["critic_policy"])
+        assert critic._centre == pytest.approx(want)
+        rewards[centre] = critic.reward(policy, np.zeros(256))
+        # The expert's own pairs earn 0 on average under the expert centre.
+        if centre == "expert":
+            assert float(critic.reward(expert, np.zeros(256)).mean()) == pytest.approx(
+                0.0, abs=1e-5)
+    # Same net (same seeds): the two differ by the constant coef * (gap / 2).
+    shift = rewards["midpoint"] - rewards["expert"]
+    np.testing.assert_allclose(shift, shift[0], atol=1e-5)
+    assert shift[0] > 0
+    with pytest.raises(ValueError, match="unknown centre"):
+        WassersteinCritic(36, 6, True, DiscriminatorConfig(), torch.Generator(),
+                          obs_categories=9, centre="policy")
+    with pytest.raises(UserError, match="critic-centre must be one of midpoint, expert"):
+        TrainConfig.for_env("KeyDoor-8x8-v0", critic_centre="policy").validate()
+    assert TrainConfig().critic_centre == "midpoint"
+
+
+def test_disc_reward_timing_before_scores_with_the_critic_before_its_update() -> None:
+    from bcgail.learners.loop import LoopSettings, OnPolicyLoop
+
+    class Recorder:
+        """A reward model that says in which order it was asked."""
+
+        def __init__(self) -> None:
+            self.calls: list[str] = []
+
+        def update(self, policy, expert, iteration):  # type: ignore[no-untyped-def]
+            self.calls.append("update")
+            return {}
+
+        def reward(self, policy, env_rewards):  # type: ignore[no-untyped-def]
+            self.calls.append("reward")
+            return np.zeros(len(policy), np.float32)
+
+    order = {}
+    for before in (False, True):
+        envs = KeyDoorVectorEnv(2, 6)
+        agent = conv_agent(6)
+        learner = make_policy_gradient("reinforce", agent.policy, LearnerConfig(
+            epochs=1, minibatches=1), torch.Generator().manual_seed(0))
+        model = Recorder()
+        settings = LoopSettings(iterations=1, n_steps=4, gamma=0.99, gae_lambda=1.0,
+                                normalize_reward=False, freeze_obs_norm_at=None,
+                                reward_before_update=before)
+        OnPolicyLoop(envs, agent, learner, model, None, None, settings,
+                     np.random.default_rng(0), torch.Generator().manual_seed(0)).step()
+        order[before] = model.calls
+    assert order == {False: ["update", "reward"], True: ["reward", "update"]}
+    config = TrainConfig.for_env("KeyDoor-8x8-v0", disc_reward_timing="before")
+    config.validate()
+    assert TrainConfig().disc_reward_timing == "after"
+    with pytest.raises(UserError, match="disc-reward-timing must be one of after, before"):
+        TrainConfig.for_env("KeyDoor-8x8-v0", disc_reward_timing="during").validate()
+
+
+def test_disc_replay_trains_on_the_latest_rollouts_and_reports_the_current_one() -> None:
+    torch.manual_seed(0)
+    critic = WassersteinCritic(36, 6, True, DiscriminatorConfig(hidden=16, batch_size=64,
+                                                                warmup_iterations=0,
+                                                                epochs=1, replay=2),
+                               torch.Generator().manual_seed(0), obs_categories=9)
+    expert = grid_pairs(1024, 0, 1)
+    seen = []
+    original = critic.net.forward
+
+    def recording(x):  # type: ignore[no-untyped-def]
+        seen.append(x.detach().clone())
+        return original(x)
+
+    critic.net.forward = recording  # type: ignore[method-assign]
+    rollouts = [grid_pairs(128, 10 + k, 4) for k in range(3)]
+    for k, rollout in enumerate(rollouts):
+        seen.clear()
+        metrics = critic.update(rollout, expert, iteration=k)
+        # The last two rollouts (one at first): their rows in the replay buffer ...
+        kept = rollouts[max(0, k - 1):k + 1]
+        assert len(critic._replay) == len(kept)
+        for stored, pairs in zip(critic._replay, kept):
+            torch.testing.assert_close(stored, critic._inputs(pairs))
+        # ... and every policy minibatch drawn from them: 64-row batches, 2 per rollout.
+        # (expert, policy, penalty mix) per minibatch, then the summary's two passes
+        trained_rows = sum(len(x) for x in seen[:-2][1::3])
+        assert trained_rows == 64 * min(len(kept) * 2, 1024 // 64)
+        # The summary (and the critic's values for the reward) cover the current rollout.
+        assert critic._last_policy is not None and critic._last_policy[0] is rollout
+        assert len(critic._last_policy[1]) == 128 and np.isfinite(metrics["critic_gap"])
+    with pytest.raises(UserError, match="disc-replay must be positive"):
+        TrainConfig.for_env("KeyDoor-8x8-v0", disc_replay=0).validate()
+    assert TrainConfig().disc_replay == 1

@@ -73,6 +73,9 @@ class LoopSettings:
     freeze_obs_norm_at: int | None
     lr_iterations: int | None = None
     reward_actions: str = "executed"
+    # True: the rollout's rewards come from the reward model as it was before this
+    # iteration's update on that same rollout (False: after it, as in the authors' code)
+    reward_before_update: bool = False
 
 
 class OnPolicyLoop:
@@ -173,8 +176,13 @@ class OnPolicyLoop:
         expert_pairs = None
         if self.expert is not None:
             expert_pairs = self._expert_pairs()
-        row: dict[str, Any] = dict(self.reward_model.update(policy_pairs, expert_pairs, j))
-        rewards = self.reward_model.reward(policy_pairs, rollout.env_rewards.reshape(n))
+        row: dict[str, Any]
+        if s.reward_before_update:
+            rewards = self.reward_model.reward(policy_pairs, rollout.env_rewards.reshape(n))
+            row = dict(self.reward_model.update(policy_pairs, expert_pairs, j))
+        else:
+            row = dict(self.reward_model.update(policy_pairs, expert_pairs, j))
+            rewards = self.reward_model.reward(policy_pairs, rollout.env_rewards.reshape(n))
         rewards = rewards.reshape(rollout.env_rewards.shape)
         row["reward_mean"] = float(rewards.mean())
         if s.normalize_reward:

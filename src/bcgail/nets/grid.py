@@ -58,22 +58,60 @@ class GridConv(nn.Module):
         return self.convs(grid).flatten(1)
 
 
+class ActionHead(nn.Module):
+    """``d(s, a) = body(s) . a``: one output per discrete action, read off by the one-hot
+    action (``--set disc_action_input=head``).
+
+    Concatenated to 500-odd state features, a one-hot action is a small part of the
+    critic's input, and a critic trained on the grid world learned to score states and
+    hardly actions (on the expert's states its values varied about 10x more across states
+    than across actions). Here every action has its own output, so the critic compares
+    actions in the same state directly. The result is linear in the action part of the
+    row, so the gradient penalty's mixes of expert and policy rows (mixed one-hots) still
+    give a well-defined value: the mix of the two actions' outputs.
+    """
+
+    def __init__(self, body: nn.Module, state_dim: int) -> None:
+        super().__init__()
+        self.body, self.state_dim = body, state_dim
+
+    def scores(self, x: torch.Tensor) -> torch.Tensor:
+        """``(batch, act_dim)``: the value of every action in each row's state."""
+        return self.body(x[:, :self.state_dim])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (self.scores(x) * x[:, self.state_dim:]).sum(dim=1, keepdim=True)
+
+
 class GridPairNet(nn.Module):
     """A critic ``d(s, a)`` over a one-hot grid state and an action, as one flat input.
 
     It reads the same ``[one-hot state, action]`` rows as the MLP discriminator, so the
     gradient penalty's mixes of expert and policy rows work unchanged: the state part
-    goes through a :class:`GridConv`, the action joins after it.
+    goes through a :class:`GridConv`, the action joins after it (``action_head=False``),
+    or picks one of ``act_dim`` outputs (``action_head=True``, see :class:`ActionHead`).
     """
 
     def __init__(self, shape: tuple[int, int], categories: int, act_dim: int,
-                 hidden: int) -> None:
+                 hidden: int, action_head: bool = False) -> None:
         super().__init__()
         self.encoder = GridConv(shape, categories, CRITIC_CHANNELS, CRITIC_LAYERS)
         self.state_dim = shape[0] * shape[1] * categories
-        self.head = mlp([self.encoder.out_dim + act_dim, hidden, hidden, 1])
+        self.action_head = action_head
+        if action_head:
+            self.head = mlp([self.encoder.out_dim, hidden, hidden, act_dim])
+        else:
+            self.head = mlp([self.encoder.out_dim + act_dim, hidden, hidden, 1])
+
+    def scores(self, x: torch.Tensor) -> torch.Tensor:
+        """``(batch, act_dim)``: every action's value in each row's state (``action_head``
+        only)."""
+        assert self.action_head, "scores need action_head=True"
+        return self.head(self.encoder.from_one_hot(x[:, :self.state_dim]))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.action_head:
+            return (self.scores(x) * x[:, self.state_dim:]).sum(dim=1, keepdim=True)
         features = self.encoder.from_one_hot(x[:, :self.state_dim])
         return self.head(torch.cat([features, x[:, self.state_dim:]], dim=1))
 

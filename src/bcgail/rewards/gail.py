@@ -10,7 +10,7 @@ import torch.nn.functional as F
 
 from bcgail.minibatches import minibatch_indices
 from bcgail.nets.cnn import ImagePairNet, ImagePairRows
-from bcgail.nets.grid import GridPairNet
+from bcgail.nets.grid import ActionHead, GridPairNet
 from bcgail.nets.mlp import mlp
 from bcgail.rewards.base import Pairs
 
@@ -26,6 +26,10 @@ class DiscriminatorConfig:
     warmup_iterations: int = 10
     warmup_epochs: int = 100
     epochs: int = 5
+    # the policy side of each update is drawn from this many latest rollouts (1: only the
+    # current one, as in the authors' code); not kept in checkpoints (a resumed run
+    # refills it)
+    replay: int = 1
 
 
 def gradient_penalty(net: torch.nn.Module, expert: torch.Tensor, policy: torch.Tensor,
@@ -87,12 +91,18 @@ class GAILDiscriminator:
         image: uint8 image states of this ``(C, H, W)``: read by an :class:`ImagePairNet`
             of size ``cnn`` ("small" or "authors"); the pairs then carry uint8 pixels and
             each minibatch is scaled to [0, 1] when it is drawn (:class:`ImagePairRows`).
+        action_head: one output per discrete action, ``d(s, a) = net(s)[a]``
+            (:class:`ActionHead`), instead of the action joining the net's input; needs
+            ``discrete`` and a non-image state.
     """
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
                  generator: torch.Generator, trainable: bool = True,
                  obs_categories: int | None = None, grid: tuple[int, int] | None = None,
-                 image: tuple[int, int, int] | None = None, cnn: str = "small") -> None:
+                 image: tuple[int, int, int] | None = None, cnn: str = "small",
+                 action_head: bool = False) -> None:
+        if action_head and (not discrete or image is not None):
+            raise ValueError("action_head needs discrete actions and non-image states")
         self.config, self.generator, self.trainable = config, generator, trainable
         self.n_actions = act_dim if discrete else None
         self.obs_categories = obs_categories
@@ -103,11 +113,15 @@ class GAILDiscriminator:
             self.net = ImagePairNet(image, act_dim, h, cnn)
         elif grid is not None:
             assert obs_categories is not None, "a grid critic needs categorical states"
-            self.net = GridPairNet(grid, obs_categories, act_dim, h)
+            self.net = GridPairNet(grid, obs_categories, act_dim, h, action_head)
+        elif action_head:
+            state_dim = obs_dim * (obs_categories or 1)
+            self.net = ActionHead(mlp([state_dim, h, h, act_dim]), state_dim)
         else:
             self.net = mlp([obs_dim * (obs_categories or 1) + act_dim, h, h, 1])
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.lr, fused=True)
         self._expert_cache: tuple[Pairs, torch.Tensor] | None = None
+        self._replay: list[torch.Tensor] = []
 
     def epochs_at(self, iteration: int) -> int:
         """Discriminator epochs after rollout ``iteration`` (more during the warm-up)."""
@@ -117,13 +131,19 @@ class GAILDiscriminator:
     def update(self, policy: Pairs, expert: Pairs | None, iteration: int) -> dict[str, float]:
         """Train for this iteration's epochs; one epoch pairs expert and policy minibatches."""
         assert expert is not None, "GAIL needs expert pairs"
-        x_p, x_e = self._inputs(policy), self._expert_inputs(expert)
+        x_now, x_e = self._inputs(policy), self._expert_inputs(expert)
         # Metrics (and the Wasserstein centre) on at most as many expert rows as policy
         # rows, evenly spaced: the grid world's 11k one-hot expert pairs through the
         # critic each iteration cost more than its training steps did.
-        stride = max(1, len(x_e) // len(x_p))
+        stride = max(1, len(x_e) // len(x_now))
         if not self.trainable:
-            return self.summary(x_e[::stride], x_p)
+            return self.summary(x_e[::stride], x_now)
+        x_p = x_now
+        if self.config.replay > 1:
+            if not isinstance(x_now, torch.Tensor):
+                raise ValueError("a replay of rollouts needs flat (non-image) pairs")
+            self._replay = [*self._replay, x_now][-self.config.replay:]
+            x_p = torch.cat(self._replay)
         # Equal-sized expert and policy minibatches (the penalty mixes them row by row).
         bs = min(self.config.batch_size, len(x_p), len(x_e))
         total = torch.zeros(())
@@ -135,6 +155,9 @@ class GAILDiscriminator:
             for idx_p, idx_e in zip(batches_p, batches_e):
                 e, p = x_e[idx_e], x_p[idx_p]
                 loss = self.loss(self.net(e), self.net(p))
+                extra = self.expert_extra_loss(e)
+                if extra is not None:
+                    loss = loss + extra
                 loss = loss + self.config.grad_penalty * gradient_penalty(
                     self.net, e, p, self.generator)
                 self.optimizer.zero_grad(set_to_none=True)
@@ -142,11 +165,16 @@ class GAILDiscriminator:
                 self.optimizer.step()
                 total += loss.detach()
                 steps += 1
-        return {"disc_loss": float(total) / max(steps, 1), **self.summary(x_e[::stride], x_p)}
+        return {"disc_loss": float(total) / max(steps, 1),
+                **self.summary(x_e[::stride], x_now)}
 
     def loss(self, logits_expert: torch.Tensor, logits_policy: torch.Tensor) -> torch.Tensor:
         """The loss of one minibatch pair, before the gradient penalty (BCE here)."""
         return discriminator_loss(logits_expert, logits_policy)
+
+    def expert_extra_loss(self, expert_rows: torch.Tensor) -> torch.Tensor | None:
+        """A further loss term on the expert minibatch's rows; None (GAIL's: none)."""
+        return None
 
     def _inputs(self, pairs: Pairs) -> torch.Tensor | ImagePairRows:
         if self.image is not None:

@@ -23,6 +23,11 @@ import torch
 from bcgail.rewards.base import Pairs
 from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
 
+# Where the imitation term is centred (``m``): "midpoint" of the expert's and the policy's
+# mean critic values, or the "expert"'s mean (the expert's own pairs then earn 0 on
+# average and any less expert-like behaviour less, so lingering never pays).
+CENTRES = ("midpoint", "expert")
+
 
 class WassersteinCritic(GAILDiscriminator):
     """Same schedule, minibatches and gradient penalty as GAIL's discriminator; a WGAN loss
@@ -35,11 +40,18 @@ class WassersteinCritic(GAILDiscriminator):
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
                  generator: torch.Generator, coef: float = 1.0, trainable: bool = True,
-                 obs_categories: int | None = None, grid: tuple[int, int] | None = None
-                 ) -> None:
+                 obs_categories: int | None = None, grid: tuple[int, int] | None = None,
+                 action_head: bool = False, action_negatives: float = 0.0,
+                 centre: str = "midpoint") -> None:
         super().__init__(obs_dim, act_dim, discrete, config, generator, trainable,
-                         obs_categories, grid)
+                         obs_categories, grid, action_head=action_head)
+        if action_negatives and not action_head:
+            raise ValueError("action_negatives needs action_head")
+        if centre not in CENTRES:
+            raise ValueError(f"unknown centre {centre!r}; use one of {', '.join(CENTRES)}")
+        self.centre = centre
         self.coef = coef
+        self.action_negatives = action_negatives
         self._centre = 0.0
         # d(s, a) on the policy pairs of the last update, computed by its summary after
         # training: the reward of the same pairs reuses it instead of a second forward
@@ -51,11 +63,24 @@ class WassersteinCritic(GAILDiscriminator):
         """``mean d(pi) - mean d(E)``: minimising it raises the critic on expert pairs."""
         return logits_policy.mean() - logits_expert.mean()
 
+    def expert_extra_loss(self, expert_rows: torch.Tensor) -> torch.Tensor | None:
+        """With ``action_negatives`` w > 0: ``w * mean(mean_a d(s_E, a) - d(s_E, a_E))``,
+        the expert's states with every action (uniformly) as further negatives, so that
+        the critic also ranks the expert's action above the others in the same state."""
+        if not self.action_negatives:
+            return None
+        scores = self.net.scores(expert_rows)  # type: ignore[operator]
+        chosen = (scores * expert_rows[:, -scores.shape[1]:]).sum(dim=1)
+        return self.action_negatives * (scores.mean(dim=1) - chosen).mean()
+
     def update(self, policy: Pairs, expert: Pairs | None, iteration: int) -> dict[str, float]:
         """Train as GAIL's discriminator does, then fix this iteration's centre ``m`` from
         the mean critic values it reports."""
         metrics = super().update(policy, expert, iteration)
-        self._centre = 0.5 * (metrics["critic_expert"] + metrics["critic_policy"])
+        if self.centre == "expert":
+            self._centre = metrics["critic_expert"]
+        else:
+            self._centre = 0.5 * (metrics["critic_expert"] + metrics["critic_policy"])
         assert self._summary_policy is not None and len(self._summary_policy) == len(policy)
         self._last_policy = (policy, self._summary_policy)
         self._summary_policy = None
