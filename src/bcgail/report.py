@@ -250,7 +250,7 @@ def gail_reference_section(results: list[RunResult], tasks: list[str], methods: 
     if not levels:
         return []
     shown = [t for t in tasks if t in levels]
-    lines = [f"## Steps to reach {reference}'s final score", "",
+    lines = ["", f"## Steps to reach {reference}'s final score", "",
              f"The level: the mean of {reference}'s final evaluations over its seeds. Steps: "
              "the median over seeds of the env steps at which the smoothed training curve "
              "first reaches it (seeds that did / all), and the ratio of "
