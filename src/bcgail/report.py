@@ -19,7 +19,7 @@ import json
 import math
 import warnings
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -567,34 +567,34 @@ def paper_section(results: list[RunResult], tasks: list[str], methods: list[str]
     if not pairs:
         return []
     shown = [t for t in tasks if any(p[0] == t for p in pairs)]
-    lines = ["## Beside the paper (expert-normalised: ours / the paper's table)", "",
-             "| method | " + " | ".join(shown) + " |", "|---|" + "---|" * len(shown)]
-    for method in methods:
-        if all(paper_normalised(t, method) is None for t in shown):
-            continue
-        cells = []
-        for task in shown:
-            theirs = paper_normalised(task, method)
-            runs = _runs(results, task, method)
-            ours = np.mean([_gaussian_normalised(r) for r in runs]) if runs else math.nan
-            uniform = any(r.random_gaussian is None for r in runs)
-            cells.append(f"{_fmt(float(ours), 2)}{'*' if uniform else ''} / {_fmt(theirs, 2)}")
-        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    head = ["| method | " + " | ".join(shown) + " |", "|---|" + "---|" * len(shown)]
+
+    def rows(paper: Callable[[str, str], float | None],
+             cell: Callable[[str, str], str]) -> list[str]:
+        """One row per method the paper has on some shown task: ``cell(task, method)``."""
+        return [f"| {m} | " + " | ".join(cell(t, m) for t in shown) + " |" for m in methods
+                if any(paper(t, m) is not None for t in shown)]
+
+    def normalised_cell(task: str, method: str) -> str:
+        runs = _runs(results, task, method)
+        ours = np.mean([_gaussian_normalised(r) for r in runs]) if runs else math.nan
+        uniform = any(r.random_gaussian is None for r in runs)
+        return (f"{_fmt(float(ours), 2)}{'*' if uniform else ''} / "
+                f"{_fmt(paper_normalised(task, method), 2)}")
+
+    def raw_cell(task: str, method: str) -> str:
+        pooled = [x for r in _runs(results, task, method) for x in r.returns]
+        return (f"{_fmt(float(np.mean(pooled))) if pooled else 'n/a'} / "
+                f"{_fmt(paper_return(task, method))}")
+
+    lines = ["## Beside the paper (expert-normalised: ours / the paper's table)", "", *head,
+             *rows(paper_normalised, normalised_cell)]
     lines += ["", "Random = the untrained Gaussian policy (std 1, unclipped actions) on both "
               "sides, as the paper's Random row; * = our demos lack that anchor, so the "
               "uniform-random one is used.", "",
               "Raw mean returns (ours / the paper's; the experts and random policies differ, "
-              "so compare the normalised scores above):", "",
-              "| method | " + " | ".join(shown) + " |", "|---|" + "---|" * len(shown)]
-    for method in methods:
-        if all(paper_return(t, method) is None for t in shown):
-            continue
-        cells = []
-        for task in shown:
-            pooled = [x for r in _runs(results, task, method) for x in r.returns]
-            cells.append(f"{_fmt(float(np.mean(pooled))) if pooled else 'n/a'} / "
-                         f"{_fmt(paper_return(task, method))}")
-        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+              "so compare the normalised scores above):", "", *head,
+             *rows(paper_return, raw_cell)]
     for label, row in (("expert", "Expert"), ("random (untrained policy)", "Random")):
         cells = []
         for task in shown:
