@@ -304,7 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     rn.add_argument("suite", help="a suite .toml file, or the name of a shipped suite: "
                                   + ", ".join(shipped_suites()))
-    rn.add_argument("--out", required=True, help="directory for the suite's runs")
+    rn.add_argument("--out", default=None,
+                    help="directory for the suite's runs (required unless --list)")
     rn.add_argument("--workers", type=_int, default=os.cpu_count() or 1,
                     help="runs at a time (default: the number of cores, %(default)s); with "
                          "--backend ray and --address, the cluster's CPUs decide")
@@ -812,8 +813,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     suite = select_runs(load_suite(args.suite), args.tasks, args.methods)
     if args.list:
         for spec in suite.runs:
-            print(f"{spec.key}  algo={spec.config.algo} steps={spec.config.steps}")
+            learner = f" learner={spec.config.learner}" if spec.config.learner else ""
+            print(f"{spec.key}  algo={spec.config.algo}{learner} steps={spec.config.steps}")
         return 0
+    if args.out is None:
+        raise UserError("bcgail run needs --out DIR, the directory for the suite's runs "
+                        "(rerunning with the same --out resumes them)")
     out = Path(args.out)
     # Locked before the first line, so a second runner on the same --out prints only its
     # error (run_suite takes the lock again, a no-op in this process).

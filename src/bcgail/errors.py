@@ -15,3 +15,9 @@ class NumericalError(Exception):
     The command line prints it as one ``error:`` line and exits with status 3; the last
     good checkpoint is kept.
     """
+
+
+def install_hint(extra: str) -> str:
+    """How to install an optional extra, worded the same in every message: the released
+    package first, then the form for a checkout."""
+    return f"pip install 'bcgail[{extra}]' (in a checkout: pip install -e '.[{extra}]')"

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from bcgail.atomic import write_atomic
-from bcgail.errors import UserError
+from bcgail.errors import UserError, install_hint
 from bcgail.metrics import steps_to_reach
 from bcgail.paper import paper_normalised, paper_return
 from bcgail.scores import normalized_score
@@ -35,7 +35,7 @@ from bcgail.suite import parse_run_key
 
 TARGET = 0.9  # the normalised score that counts as "reached the expert"
 # The one install hint of every message (the README says the same).
-REPORT_HINT = "pip install 'bcgail[report]' (in a checkout: pip install -e '.[report]')"
+REPORT_HINT = install_hint("report")
 
 
 @dataclass

@@ -27,7 +27,7 @@ from typing import TextIO
 
 from bcgail.atomic import write_json_atomic
 from bcgail.config import TrainConfig
-from bcgail.errors import UserError
+from bcgail.errors import UserError, install_hint
 from bcgail.locks import is_locked, lock_dir, release_dir
 from bcgail.suite import RunSpec, Suite
 
@@ -296,7 +296,7 @@ def _run_ray(states: list[RunState], out: Path, workers: int, address: str | Non
     try:
         import ray
     except ImportError:
-        raise UserError("--backend ray needs Ray: pip install 'bcgail[ray]'") from None
+        raise UserError(f"--backend ray needs Ray: {install_hint('ray')}") from None
     started_here = not ray.is_initialized()
     if started_here:
         # An existing cluster by address, else a local Ray with `workers` CPUs.

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from bcgail.errors import UserError
+from bcgail.errors import UserError, install_hint
 
 # Key-Door object ids (see bcgail.envs.keydoor) -> RGB: empty, wall, locked door, open
 # door, key, goal, agent, agent with key, agent on the key.
@@ -32,8 +32,8 @@ def check_video_path(path: str | Path) -> Path:
         try:
             import imageio_ffmpeg  # noqa: F401  (the ffmpeg binary for MP4)
         except ImportError:
-            raise UserError("--video .mp4 needs imageio-ffmpeg: pip install 'bcgail[video]' "
-                            "(or pass a .gif)") from None
+            raise UserError(f"--video .mp4 needs imageio-ffmpeg: {install_hint('video')}, "
+                            "or pass a .gif") from None
     return path
 
 

@@ -151,3 +151,13 @@ def test_a_closed_pipe_ends_a_listing_quietly(tmp_path: Path) -> None:
     proc.stdout.close()
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=60) == 141 and "Traceback" not in err and err == ""
+
+
+def test_a_suite_lists_without_an_out_dir_but_runs_only_with_one(tmp_path: Path) -> None:
+    listed = bcgail("run", "tiny", "--list", cwd=tmp_path)
+    assert listed.returncode == 0, listed.stderr
+    lines = listed.stdout.splitlines()
+    assert lines[0] == "CartPole-v1/ppo/seed0  algo=ppo steps=2048"
+    assert "CartPole-v1/a2c/seed0  algo=ppo learner=a2c steps=2048" in lines
+    assert_clean_error(bcgail("run", "tiny", cwd=tmp_path), "needs --out DIR")
+    assert list(tmp_path.iterdir()) == []

@@ -8,8 +8,11 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 from bcgail.data.demonstrations import load_demos
+from bcgail.data.importers import _require
+from bcgail.errors import UserError
 from tests.conftest import bcgail, pendulum_controller
 
 
@@ -126,3 +129,11 @@ def test_sb3_model_rolled_out(tmp_path: Path) -> None:
     missing_algo = bcgail("demos", "collect", "--sb3", str(zip_path), "--env", "Pendulum-v1",
                           "--episodes", "1", "--out", str(tmp_path / "m.npz"))
     assert missing_algo.returncode == 2 and "needs --algo" in missing_algo.stderr
+
+
+def test_a_missing_optional_package_names_both_install_forms() -> None:
+    with pytest.raises(UserError) as caught:
+        _require("bcgail_no_such_module", "minari")
+    assert str(caught.value) == (
+        "this importer needs the `bcgail_no_such_module` package; install it with "
+        "pip install 'bcgail[minari]' (in a checkout: pip install -e '.[minari]')")

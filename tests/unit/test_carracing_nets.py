@@ -163,6 +163,7 @@ def test_validation_loss_in_chunks_equals_the_one_pass_loss() -> None:
     torch.manual_seed(0)
     policy = ActorCritic(6, 2, False)
     obs, actions = torch.randn(1000, 6), torch.randn(1000, 2)
-    whole = float(bc_loss(policy, obs, actions))
+    with torch.no_grad():
+        whole = float(bc_loss(policy, obs, actions))
     assert validation_loss(policy, obs, actions) == whole  # one chunk: the same pass
     assert validation_loss(policy, obs, actions, chunk=64) == pytest.approx(whole, rel=1e-5)

@@ -30,6 +30,7 @@ def bc_loss(policy: ActorCritic, obs: torch.Tensor, actions: torch.Tensor) -> to
     return -logp.mean()
 
 
+@torch.no_grad()
 def validation_loss(policy: ActorCritic, obs: torch.Tensor, actions: torch.Tensor,
                     chunk: int = 4096) -> float:
     """:func:`bc_loss` over a whole validation set, ``chunk`` rows at a time.

@@ -18,7 +18,7 @@ import numpy as np
 from bcgail.data.demonstrations import (Demonstrations, check_fits_env, describe_space,
                                         validate)
 from bcgail.envs import make_env
-from bcgail.errors import UserError
+from bcgail.errors import UserError, install_hint
 from bcgail.evaluation import random_returns
 
 
@@ -27,7 +27,7 @@ def _require(module: str, extra: str) -> ModuleType:
         return importlib.import_module(module)
     except ImportError:
         raise UserError(f"this importer needs the `{module}` package; install it with "
-                        f"pip install -e '.[{extra}]'") from None
+                        f"{install_hint(extra)}") from None
 
 
 def from_episodes(episodes: list[dict[str, np.ndarray]], env_id: str, source: dict[str, Any],

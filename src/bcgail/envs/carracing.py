@@ -29,11 +29,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from bcgail.errors import install_hint
+
 try:
     import Box2D
     from Box2D.b2 import contactListener, fixtureDef, polygonShape
 except ImportError as exc:  # the optional extra is missing: say how to get it
-    raise ImportError("CarRacingFast-v0 needs Box2D: pip install 'bcgail[carracing]'") from exc
+    raise ImportError(f"CarRacingFast-v0 needs Box2D: {install_hint('carracing')}") from exc
 from gymnasium.envs.box2d.car_dynamics import Car
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
