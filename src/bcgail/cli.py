@@ -91,6 +91,10 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
                    help="worker processes that step blocks of envs while this process "
                         "steps one too (0: none; 1 suits two cores); a pure speed setting, "
                         "results are identical (%(default)s)")
+    g.add_argument("--threads", type=_int, default=d.threads,
+                   help="torch threads for this run: 1 for MuJoCo or when runs share the "
+                        "machine; one per core speeds up a lone grid-world or pixel run "
+                        "(%(default)s)")
     g.add_argument("--n-steps", type=_int, default=None,
                    help=f"steps per env per iteration {_shown('n_steps')}")
     g.add_argument("--epochs", type=_int, default=None, help=f"PPO epochs {_shown('epochs')}")
@@ -486,7 +490,7 @@ def cmd_train(args: argparse.Namespace, algo: str | None) -> int:
         steps_given=(args.steps is not None or from_file
                      or any(x.startswith("steps=") for x in sets)),
         demos_total=_episodes_in(cfg.demos) if prep.demos is not None else None,
-        threads=1),  # training.run sets one torch thread (see there)
+        threads=cfg.threads),
         file=sys.stderr, flush=True)
     if prep.method.supervised:
         progress: Any = show.EpochProgress(cfg.bc_epochs, cfg.bc_patience, args.quiet,

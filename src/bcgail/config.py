@@ -31,7 +31,7 @@ CARRACING_DEFAULTS: dict[str, Any] = {
     "normalize_reward": True, "disc_batch": 32, "disc_epochs": 5,
     "disc_warmup_iterations": 0, "n_demos": 20, "steps": 1_000_000, "cnn": "small"}
 DISC_ACTIONS = ("executed", "sampled")
-DISC_ACTION_INPUTS = ("concat", "head")
+DISC_ACTION_INPUTS = ("concat", "head", "none")
 CRITIC_CENTRES = ("midpoint", "expert")  # bcgail.rewards.wasserstein.CENTRES
 DISC_REWARD_TIMINGS = ("after", "before")
 PRETRAIN_OBS = ("frozen", "raw")
@@ -101,6 +101,10 @@ class TrainConfig:
     # worker processes stepping blocks of envs alongside this process (0: none; 1 suits
     # two cores); results are identical
     env_workers: int = 0
+    # torch's intra-op threads for this run. 1 suits the MuJoCo MLPs and a machine shared
+    # by several runs; a lone run of the grid world's convolutions or the pixel CNNs on
+    # big batches gains from one per core. A run is reproducible for a given number.
+    threads: int = 1
     n_steps: int = 2048
     epochs: int = 10
     minibatches: int = 32
@@ -145,6 +149,8 @@ class TrainConfig:
     # how the discriminator / critic reads a discrete action: "concat" (one-hot, joined to
     # the state's input or features) or "head" (one output per action, d(s, a) = net(s)[a]:
     # on the grid world the concatenated action was nearly ignored; needs discrete actions)
+    # or "none" (the critic reads the state alone, d(s): an action counts through the
+    # states it leads to; not for image states)
     disc_action_input: str = "concat"
     # Wasserstein critic with disc_action_input=head only: weight of a further critic loss
     # term that treats the expert's states with every action (uniformly) as negatives,
@@ -306,6 +312,8 @@ class TrainConfig:
         from bcgail.envs.parallel import check_env_workers
 
         check_env_workers(self.env_workers, self.n_envs)
+        if self.threads < 1:
+            raise UserError(f"--threads must be at least 1, got {self.threads}")
         if self.seed < 0:
             raise UserError(f"--seed must be non-negative, got {self.seed}")
         if self.alpha is not None and not 0 <= self.alpha <= 1:

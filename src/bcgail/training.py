@@ -127,6 +127,9 @@ def prepare(config: TrainConfig, out: str | Path) -> Prepared:
                                                              gym.spaces.Discrete):
         raise UserError(f"--set disc_action_input=head needs discrete actions, not "
                         f"{env.action_space}; use disc_action_input=concat")
+    if config.disc_action_input == "none" and image_shape(env.observation_space) is not None:
+        raise UserError("--set disc_action_input=none has no image critic; use "
+                        "disc_action_input=concat on image observations")
     demos = None
     if method.needs_demos:
         if config.demos is None:
@@ -186,9 +189,9 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
     :func:`_pretrain_row`), which writes no metrics rows of its own.
     """
     cfg, method, out, demos = prep.config, prep.method, prep.out, prep.demos
-    # The nets are tiny: one thread avoids the contention (and spin-waiting) that several
-    # threads cause on a small, shared machine, and keeps runs reproducible.
-    torch.set_num_threads(1)
+    # One thread by default: the MuJoCo nets are tiny, and several threads contend (and
+    # spin-wait) on a small, shared machine. Results are reproducible for a fixed count.
+    torch.set_num_threads(cfg.threads)
     out.mkdir(parents=True, exist_ok=True)
     if not prep.resume:
         write_json_atomic(out / "config.json", {**cfg.to_dict(), PROVENANCE_KEY: provenance()})
@@ -335,6 +338,7 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
     disc_encoder = cfg.encoder if cfg.disc_encoder is None else cfg.disc_encoder
     grid = grid_shape(observation_space) if disc_encoder == "conv" else None
     action_head = cfg.disc_action_input == "head"
+    state_only = cfg.disc_action_input == "none"
 
     def discriminator() -> GAILDiscriminator:
         config = DiscriminatorConfig(hidden=cfg.disc_hidden, lr=cfg.disc_lr,
@@ -347,12 +351,12 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
                                      cfg.imitation_coef, not cfg.frozen_discriminator,
                                      categories, grid, action_head=action_head,
                                      action_negatives=cfg.critic_action_negatives,
-                                     centre=cfg.critic_centre)
+                                     centre=cfg.critic_centre, state_only=state_only)
         return GAILDiscriminator(obs_dim, act_dim, discrete, config, generator,
                                  trainable=not cfg.frozen_discriminator,
                                  obs_categories=categories, grid=grid,
                                  image=image_shape(observation_space), cnn=cfg.cnn or "small",
-                                 action_head=action_head)
+                                 action_head=action_head, state_only=state_only)
 
     def red() -> RED:
         return RED(obs_dim, act_dim, discrete,

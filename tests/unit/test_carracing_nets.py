@@ -148,6 +148,7 @@ def test_short_bc_gail_run_on_pixels(tmp_path: Path) -> None:
     (["--env", ID, "--encoder", "conv"], "--encoder conv is for grids"),
     (["--env", ID, "--algo", "red"], "--algo red has no image network"),
     (["--env", ID, "--critic", "wasserstein"], "--critic wasserstein has no image network"),
+    (["--env", ID, "--set", "disc_action_input=none"], "disc_action_input=none has no image"),
 ])
 def test_image_settings_refused(tmp_path: Path, args: list[str], fragment: str) -> None:
     full = ["train", "--algo", "gail", "--steps", "64", "--n-demos", "1", *args]

@@ -72,3 +72,21 @@ def test_summary_reports_without_moving_the_centre() -> None:
     other = critic.summary(x_e, x_e)
     assert other["critic_gap"] == 0.0 and metrics["critic_gap"] != 0.0
     np.testing.assert_array_equal(critic.reward(policy, np.zeros(256)), before)
+
+
+def test_a_state_only_critic_cannot_tell_pairs_apart_by_their_action() -> None:
+    # Expert and policy pairs share their states and differ only in the action: a critic
+    # that reads the action separates them, one of the state alone scores both sides the
+    # same (for the MLP critic and the grid convolution alike).
+    expert, policy = grid_pairs(512, 0, action=1), grid_pairs(512, 0, action=4)
+    for grid in (None, (4, 4)):
+        gaps = {}
+        for state_only in (False, True):
+            torch.manual_seed(0)
+            critic = WassersteinCritic(16, 6, True, DiscriminatorConfig(hidden=16, epochs=30,
+                                                                        warmup_iterations=0),
+                                       torch.Generator().manual_seed(0), coef=0.5,
+                                       obs_categories=9, grid=grid, state_only=state_only)
+            gaps[state_only] = critic.update(policy, expert, iteration=5)["critic_gap"]
+        assert gaps[False] > 0.5 and gaps[True] == 0.0, (grid, gaps)
+        torch.testing.assert_close(critic.logits(expert), critic.logits(policy), rtol=0, atol=0)

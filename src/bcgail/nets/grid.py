@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from bcgail.nets.mlp import mlp
+from bcgail.nets.mlp import mlp, one_hot_float
 
 CHANNELS = 8
 LAYERS = 2
@@ -49,7 +49,7 @@ class GridConv(nn.Module):
         self.out_dim = channels * self.shape[0] * self.shape[1]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.from_one_hot(nn.functional.one_hot(x.long(), self.categories).float())
+        return self.from_one_hot(one_hot_float(x, self.categories))
 
     def from_one_hot(self, x: torch.Tensor) -> torch.Tensor:
         """The same encoder applied to an already one-hot (or mixed) grid
@@ -83,23 +83,48 @@ class ActionHead(nn.Module):
         return (self.scores(x) * x[:, self.state_dim:]).sum(dim=1, keepdim=True)
 
 
+class StateOnly(nn.Module):
+    """``d(s, a) = body(s)``: a critic that ignores the action part of its input rows
+    (``--set disc_action_input=none``).
+
+    Retrained against each rollout, a critic that reads actions lowers whatever action
+    the policy takes in states the expert never visited, which pushes the policy back
+    towards uniform actions there. A critic of the state alone can only score where the
+    policy is; an action changes the policy's return through the states it leads to.
+    The rows keep their action columns, so the gradient penalty's mixes work unchanged
+    (the gradient is 0 there).
+    """
+
+    def __init__(self, body: nn.Module, state_dim: int) -> None:
+        super().__init__()
+        self.body, self.state_dim = body, state_dim
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.body(x[:, :self.state_dim])
+
+
 class GridPairNet(nn.Module):
     """A critic ``d(s, a)`` over a one-hot grid state and an action, as one flat input.
 
     It reads the same ``[one-hot state, action]`` rows as the MLP discriminator, so the
     gradient penalty's mixes of expert and policy rows work unchanged: the state part
     goes through a :class:`GridConv`, the action joins after it (``action_head=False``),
-    or picks one of ``act_dim`` outputs (``action_head=True``, see :class:`ActionHead`).
+    or picks one of ``act_dim`` outputs (``action_head=True``, see :class:`ActionHead`),
+    or is ignored (``state_only=True``, see :class:`StateOnly`).
     """
 
     def __init__(self, shape: tuple[int, int], categories: int, act_dim: int,
-                 hidden: int, action_head: bool = False) -> None:
+                 hidden: int, action_head: bool = False, state_only: bool = False) -> None:
         super().__init__()
+        if action_head and state_only:
+            raise ValueError("a critic reads the action by a head or not at all, not both")
         self.encoder = GridConv(shape, categories, CRITIC_CHANNELS, CRITIC_LAYERS)
         self.state_dim = shape[0] * shape[1] * categories
-        self.action_head = action_head
+        self.action_head, self.state_only = action_head, state_only
         if action_head:
             self.head = mlp([self.encoder.out_dim, hidden, hidden, act_dim])
+        elif state_only:
+            self.head = mlp([self.encoder.out_dim, hidden, hidden, 1])
         else:
             self.head = mlp([self.encoder.out_dim + act_dim, hidden, hidden, 1])
 
@@ -113,6 +138,8 @@ class GridPairNet(nn.Module):
         if self.action_head:
             return (self.scores(x) * x[:, self.state_dim:]).sum(dim=1, keepdim=True)
         features = self.encoder.from_one_hot(x[:, :self.state_dim])
+        if self.state_only:
+            return self.head(features)
         return self.head(torch.cat([features, x[:, self.state_dim:]], dim=1))
 
 
@@ -141,7 +168,7 @@ class PairedGridConv:
     @torch.no_grad()
     def __call__(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Flat ids ``(batch, H * W)`` -> (features of ``a``, features of ``b``)."""
-        grid = nn.functional.one_hot(x.long(), self.categories).float()
+        grid = one_hot_float(x, self.categories)
         h = grid.reshape(-1, *self.shape, self.categories).permute(0, 3, 1, 2)
         for k, (weight, bias) in enumerate(self.layers):
             # The first layer reads the shared grid; later ones each encoder's own channels.

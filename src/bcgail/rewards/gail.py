@@ -10,8 +10,8 @@ import torch.nn.functional as F
 
 from bcgail.minibatches import minibatch_indices
 from bcgail.nets.cnn import ImagePairNet, ImagePairRows
-from bcgail.nets.grid import ActionHead, GridPairNet
-from bcgail.nets.mlp import mlp
+from bcgail.nets.grid import ActionHead, GridPairNet, StateOnly
+from bcgail.nets.mlp import mlp, one_hot_float
 from bcgail.rewards.base import Pairs
 
 
@@ -55,7 +55,7 @@ def discriminator_loss(logits_expert: torch.Tensor, logits_policy: torch.Tensor
 def action_tensor(pairs: Pairs, n_actions: int | None) -> torch.Tensor:
     """The pairs' actions as float rows (one-hot when ``n_actions`` is given)."""
     if n_actions is not None:
-        return F.one_hot(torch.as_tensor(pairs.actions).long().reshape(-1), n_actions).float()
+        return one_hot_float(torch.as_tensor(pairs.actions).reshape(-1), n_actions)
     return torch.as_tensor(pairs.actions, dtype=torch.float32).reshape(len(pairs), -1)
 
 
@@ -63,9 +63,11 @@ def pairs_tensor(pairs: Pairs, n_actions: int | None, obs_categories: int | None
                  ) -> torch.Tensor:
     """Concatenate flat states with actions (one-hot when ``n_actions`` is given; states
     one-hot too when they are grids of ``obs_categories`` object ids)."""
-    obs = torch.as_tensor(pairs.obs, dtype=torch.float32).reshape(len(pairs), -1)
-    if obs_categories is not None:
-        obs = F.one_hot(obs.long(), obs_categories).flatten(1).float()
+    if obs_categories is not None:  # the ids as they are: no float copy before the lookup
+        ids = torch.as_tensor(pairs.obs).reshape(len(pairs), -1)
+        obs = one_hot_float(ids, obs_categories).flatten(1)
+    else:
+        obs = torch.as_tensor(pairs.obs, dtype=torch.float32).reshape(len(pairs), -1)
     return torch.cat([obs, action_tensor(pairs, n_actions)], dim=1)
 
 
@@ -94,15 +96,19 @@ class GAILDiscriminator:
         action_head: one output per discrete action, ``d(s, a) = net(s)[a]``
             (:class:`ActionHead`), instead of the action joining the net's input; needs
             ``discrete`` and a non-image state.
+        state_only: the net reads the state alone, ``d(s, a) = net(s)``
+            (:class:`StateOnly`); needs a non-image state.
     """
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
                  generator: torch.Generator, trainable: bool = True,
                  obs_categories: int | None = None, grid: tuple[int, int] | None = None,
                  image: tuple[int, int, int] | None = None, cnn: str = "small",
-                 action_head: bool = False) -> None:
+                 action_head: bool = False, state_only: bool = False) -> None:
         if action_head and (not discrete or image is not None):
             raise ValueError("action_head needs discrete actions and non-image states")
+        if state_only and (image is not None or action_head):
+            raise ValueError("state_only needs non-image states and no action_head")
         self.config, self.generator, self.trainable = config, generator, trainable
         self.n_actions = act_dim if discrete else None
         self.obs_categories = obs_categories
@@ -113,7 +119,10 @@ class GAILDiscriminator:
             self.net = ImagePairNet(image, act_dim, h, cnn)
         elif grid is not None:
             assert obs_categories is not None, "a grid critic needs categorical states"
-            self.net = GridPairNet(grid, obs_categories, act_dim, h, action_head)
+            self.net = GridPairNet(grid, obs_categories, act_dim, h, action_head, state_only)
+        elif state_only:
+            state_dim = obs_dim * (obs_categories or 1)
+            self.net = StateOnly(mlp([state_dim, h, h, 1]), state_dim)
         elif action_head:
             state_dim = obs_dim * (obs_categories or 1)
             self.net = ActionHead(mlp([state_dim, h, h, act_dim]), state_dim)
