@@ -79,6 +79,7 @@ BAD_TRAIN = [
     (["--algo", "bc", "--disc-actions", "sampled"], "--disc-actions applies to methods"),
     (["--steps", "4096", "--lr-horizon", "2048"], "--lr-horizon (2048) must be at least"),
     (["--algo", "bc-gial"], "did you mean 'bc-gail'?"),
+    (["--threads", "0"], "--threads must be at least 1, got 0"),
 ]
 
 

@@ -45,6 +45,17 @@ def test_start_line_and_plain_logs(pendulum_run: tuple, pendulum_demos_file: Pat
     assert len(config["provenance"]["git_commit"]) == 40
 
 
+def test_threads_are_the_runs_own_and_said_on_the_start_line(pendulum_demos_file: Path,
+                                                             tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    proc = bcgail("train", "--algo", "bc-gail", "--env", "Pendulum-v1", "--demos",
+                  str(pendulum_demos_file), "--steps", "512", "--threads", "2", "--out",
+                  str(out), *TINY)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.splitlines()[0].endswith(f"out {out} | 2 torch threads")
+    assert json.loads((out / "config.json").read_text())["threads"] == 2
+
+
 def test_config_reruns_a_saved_run_exactly(pendulum_run: tuple, tmp_path: Path) -> None:
     out, _ = pendulum_run
     again = tmp_path / "again"
