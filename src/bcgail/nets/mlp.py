@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 import torch
@@ -93,7 +94,14 @@ def one_hot_float(x: torch.Tensor, categories: int) -> torch.Tensor:
     matrix: that writes the floats once instead of building an int64 one-hot and copying
     it (about 5x faster on a rollout's 8,192 12x12 grids, where it was 13 % of training).
     """
-    return nn.functional.embedding(x.long(), torch.eye(categories))
+    return nn.functional.embedding(x.long(), _identity(categories))
+
+
+@cache
+def _identity(categories: int) -> torch.Tensor:
+    # Built once per size: the rollout encodes a grid at every env step. The lookup only
+    # reads it, so one shared tensor is safe.
+    return torch.eye(categories)
 
 
 class OneHot(nn.Module):

@@ -114,6 +114,7 @@ class GAILDiscriminator:
         self.obs_categories = obs_categories
         self.image = image
         h = config.hidden
+        state_dim = obs_dim * (obs_categories or 1)  # the flat (one-hot) state's width
         self.net: torch.nn.Module
         if image is not None:
             self.net = ImagePairNet(image, act_dim, h, cnn)
@@ -121,13 +122,11 @@ class GAILDiscriminator:
             assert obs_categories is not None, "a grid critic needs categorical states"
             self.net = GridPairNet(grid, obs_categories, act_dim, h, action_head, state_only)
         elif state_only:
-            state_dim = obs_dim * (obs_categories or 1)
             self.net = StateOnly(mlp([state_dim, h, h, 1]), state_dim)
         elif action_head:
-            state_dim = obs_dim * (obs_categories or 1)
             self.net = ActionHead(mlp([state_dim, h, h, act_dim]), state_dim)
         else:
-            self.net = mlp([obs_dim * (obs_categories or 1) + act_dim, h, h, 1])
+            self.net = mlp([state_dim + act_dim, h, h, 1])
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.lr, fused=True)
         self._expert_cache: tuple[Pairs, torch.Tensor] | None = None
         self._replay: list[torch.Tensor] = []
