@@ -272,10 +272,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"discriminator epochs per iteration afterwards {_shown('disc_epochs')}")
     g.add_argument("--critic", default=None, choices=CRITICS,
                    help="bce: GAIL's discriminator and reward; wasserstein: a WGAN critic "
-                        "whose signed reward is added to the env reward (bce; Key-Door: "
+                        "whose signed reward is added to the env reward; logd: GAIL's "
+                        "discriminator, its reward log D <= 0 added to the env reward; "
+                        "potential: a state discriminator as a shaping potential, "
+                        "gamma log D(s') - log D(s) added to the env reward (bce; Key-Door: "
                         "wasserstein)")
     g.add_argument("--imitation-coef", type=_float, default=None,
-                   help=f"weight of the Wasserstein critic's reward {_shown('imitation_coef')}")
+                   help=f"weight of the imitation reward added to the env reward (critics "
+                        f"wasserstein, logd and potential) {_shown('imitation_coef')}")
     g.add_argument("--frozen-discriminator", action="store_true",
                    help="never train the discriminator, so its rewards are random: bc-gail's "
                         "ablation (alpha 0.5 unless --alpha is given), or with gail the "
@@ -355,6 +359,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "default fails)")
     ev.add_argument("--video-episodes", type=_int, default=1,
                     help="how many of the episodes go into --video (%(default)s)")
+    ev.add_argument("--video-max-frames", type=_int, default=None,
+                    help="keep only the first N frames of --video, to keep a GIF small "
+                         "(default: all of its episodes)")
     ev.add_argument("--episodes", type=_int, default=20, help="episodes (%(default)s)")
     ev.add_argument("--seed", type=_int, default=10_000, help="seed of the first episode")
     ev.add_argument("--deterministic", action="store_true", help="mean actions")
@@ -732,6 +739,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         if not 1 <= args.video_episodes <= args.episodes:
             raise UserError(f"--video-episodes must lie in [1, --episodes={args.episodes}], "
                             f"got {args.video_episodes}")
+    if args.video_max_frames is not None and args.video_max_frames < 1:
+        raise UserError(f"--video-max-frames must be positive, got {args.video_max_frames}")
     import numpy as np
 
     from bcgail.evaluation import agent_actor, normalized_score, run_episodes
@@ -764,7 +773,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     ticks = [0]
 
     def on_frame() -> None:
-        if video is not None and len(done) < args.video_episodes:
+        full = args.video_max_frames is not None and len(frames) >= args.video_max_frames
+        if video is not None and len(done) < args.video_episodes and not full:
             if ticks[0] % every == 0:
                 frames.append(env.render())
             ticks[0] += 1

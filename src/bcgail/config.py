@@ -14,7 +14,7 @@ PAPER_BUDGETS = {"Hopper-v5": 1_000_000, "Reacher-v5": 2_000_000, "Ant-v5": 3_00
 
 
 LEARNERS = ("ppo", "a2c", "reinforce")
-CRITICS = ("bce", "wasserstein")
+CRITICS = ("bce", "wasserstein", "logd", "potential")
 ENCODERS = ("mlp", "conv")
 # CNN sizes for image observations (bcgail.nets.cnn.CNN_SIZES)
 CNNS = ("small", "authors")
@@ -192,7 +192,11 @@ class TrainConfig:
     disc_epochs: int = 5
     frozen_discriminator: bool = False
     # "bce": GAIL's discriminator and reward; "wasserstein": a WGAN critic whose signed
-    # reward is added to the environment's (the grid world's setting)
+    # reward is added to the environment's (the grid world's setting); "logd": GAIL's
+    # discriminator with the reward log D <= 0 added to the environment's, so that ending
+    # an episode (on the grid: reaching the goal) stops the charge (rewards/log_d.py);
+    # "potential": a discriminator of the state alone as a shaping potential,
+    # gamma * log D(s') - log D(s) added to the environment's (rewards/potential.py)
     critic: str = "bce"
     imitation_coef: float = 1.0
     # RED (red, sail)
@@ -338,3 +342,6 @@ class TrainConfig:
                                              or self.disc_action_input != "head"):
             raise UserError("--set critic_action_negatives needs --critic wasserstein and "
                             "--set disc_action_input=head")
+        if self.critic == "potential" and self.disc_action_input == "head":
+            raise UserError("--critic potential reads the state alone; drop --set "
+                            "disc_action_input=head")

@@ -36,6 +36,8 @@ from bcgail.nets.agent import Agent
 from bcgail.nets.policy import grid_shape, image_shape, obs_categories, space_dims
 from bcgail.rewards.base import EnvReward, Pairs
 from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
+from bcgail.rewards.log_d import LogDReward
+from bcgail.rewards.potential import PotentialShaping
 from bcgail.rewards.red import RED, SAIL, REDConfig
 from bcgail.rewards.wasserstein import WassersteinCritic
 from bcgail.schedules import AlphaSchedule, Constant, HalfLife, HalfLifeSteps
@@ -352,11 +354,18 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
                                      categories, grid, action_head=action_head,
                                      action_negatives=cfg.critic_action_negatives,
                                      centre=cfg.critic_centre, state_only=state_only)
-        return GAILDiscriminator(obs_dim, act_dim, discrete, config, generator,
-                                 trainable=not cfg.frozen_discriminator,
-                                 obs_categories=categories, grid=grid,
-                                 image=image_shape(observation_space), cnn=cfg.cnn or "small",
-                                 action_head=action_head, state_only=state_only)
+        kwargs: dict[str, Any] = dict(
+            trainable=not cfg.frozen_discriminator, obs_categories=categories, grid=grid,
+            image=image_shape(observation_space), cnn=cfg.cnn or "small",
+            action_head=action_head, state_only=state_only)
+        if cfg.critic == "potential":
+            del kwargs["state_only"]  # always: a potential is a function of the state
+            return PotentialShaping(obs_dim, act_dim, discrete, config, generator,
+                                    cfg.gamma, cfg.imitation_coef, **kwargs)
+        if cfg.critic == "logd":
+            return LogDReward(obs_dim, act_dim, discrete, config, generator,
+                              cfg.imitation_coef, **kwargs)
+        return GAILDiscriminator(obs_dim, act_dim, discrete, config, generator, **kwargs)
 
     def red() -> RED:
         return RED(obs_dim, act_dim, discrete,

@@ -153,7 +153,9 @@ def test_eval_refuses_bad_video_and_missing_run(pendulum_run: tuple, tmp_path: P
     assert_clean_error(bcgail("eval", str(out), "--video", str(tmp_path / "v.avi")),
                        "name an .mp4 or a .gif file")
     assert_clean_error(bcgail("eval"), "name the run to evaluate")
-    assert not (tmp_path / "v.avi").exists()
+    assert_clean_error(bcgail("eval", str(out), "--video", str(tmp_path / "v.gif"),
+                              "--video-max-frames", "0"), "--video-max-frames must be positive")
+    assert not (tmp_path / "v.avi").exists() and not (tmp_path / "v.gif").exists()
 
 
 def test_keydoor_video_is_drawn_from_the_grid(tmp_path: Path) -> None:
@@ -175,6 +177,11 @@ def test_keydoor_video_is_drawn_from_the_grid(tmp_path: Path) -> None:
     # agent standing still), so the file may hold fewer.
     assert f"wrote {gif}: 1 episode(s), {length + 1} frames at 4 frames/s" in proc.stdout
     assert 1 < len(frames) <= length + 1
+    short = tmp_path / "short.gif"
+    proc = bcgail("eval", str(run), "--episodes", "1", "--video", str(short),
+                  "--video-max-frames", "3")
+    assert proc.returncode == 0, proc.stderr
+    assert f"wrote {short}: 1 episode(s), 3 frames at 4 frames/s" in proc.stdout
 
 
 def test_supervised_bc_logs_epochs(pendulum_demos_file: Path, tmp_path: Path) -> None:

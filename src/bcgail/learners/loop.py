@@ -105,7 +105,10 @@ class OnPolicyLoop:
         self.reward_model, self.schedule, self.expert = reward_model, schedule, expert
         self._static_expert: Pairs | None = None
         self.settings, self.generator = settings, generator
-        self.collector = RolloutCollector(envs, agent.normalizer, settings.n_steps, rng, seed)
+        # Reward models of transitions (potential-based shaping) also need s'.
+        self.collector = RolloutCollector(
+            envs, agent.normalizer, settings.n_steps, rng, seed,
+            keep_next_obs=bool(getattr(reward_model, "needs_next_obs", False)))
         self.return_norm = ReturnStdNormalizer(envs.num_envs, settings.gamma)
         self.seed = seed
         self.iteration = 0
@@ -173,6 +176,9 @@ class OnPolicyLoop:
         seen = rollout.actions if s.reward_actions == "sampled" else rollout.env_actions
         policy_pairs = Pairs(rollout.obs.reshape(n, -1), flat_actions(seen),
                              rollout.raw_obs.reshape(n, -1))
+        if rollout.next_raw_obs is not None:
+            policy_pairs.next_obs = agent.normalize_flat(rollout.next_raw_obs.reshape(n, -1))
+            policy_pairs.terminated = rollout.terminated.reshape(n)
         expert_pairs = None
         if self.expert is not None:
             expert_pairs = self._expert_pairs()

@@ -30,6 +30,9 @@ class Rollout:
     env_rewards: np.ndarray
     terminated: np.ndarray
     truncated: np.ndarray
+    # the raw observation each step led to (an ended episode's last one, not the reset
+    # one), kept only when the collector is asked to (``keep_next_obs``)
+    next_raw_obs: np.ndarray | None = None
     episode_returns: list[float] = field(default_factory=list)
     episode_lengths: list[int] = field(default_factory=list)
 
@@ -48,11 +51,15 @@ class RolloutCollector:
         n_steps: steps per env per rollout.
         rng: the generator for action noise.
         seed: seed of the first reset (env ``i`` gets ``seed + i``).
+        keep_next_obs: also record the raw observation each step led to
+            (``Rollout.next_raw_obs``), for reward models of transitions.
     """
 
     def __init__(self, envs: gym.vector.VectorEnv, normalizer: ObservationNormalizer,
-                 n_steps: int, rng: np.random.Generator, seed: int | None = None) -> None:
+                 n_steps: int, rng: np.random.Generator, seed: int | None = None,
+                 keep_next_obs: bool = False) -> None:
         self.envs, self.normalizer, self.n_steps, self.rng = envs, normalizer, n_steps, rng
+        self.keep_next_obs = keep_next_obs
         self.n_envs = envs.num_envs
         self.discrete = isinstance(envs.single_action_space, gym.spaces.Discrete)
         space = envs.single_action_space
@@ -85,6 +92,8 @@ class RolloutCollector:
             logp=np.zeros((T, N), np.float32), values=np.zeros((T, N), np.float32),
             next_values=np.zeros((T, N), np.float32), env_rewards=np.zeros((T, N), np.float32),
             terminated=np.zeros((T, N), bool), truncated=np.zeros((T, N), bool))
+        if self.keep_next_obs:
+            r.next_raw_obs = np.zeros((T, N, *obs_shape), obs_buf.dtype)
         norm = self.normalizer
         obs_n = norm(self.obs).reshape(N, -1)
         for t in range(T):
@@ -94,6 +103,10 @@ class RolloutCollector:
             action, logp, r.values[t] = policy.act_value(obs_n, self.rng)
             env_action = action if self.discrete else np.clip(action, self.low, self.high)
             self.obs, reward, term, trunc, info = self.envs.step(env_action)
+            if r.next_raw_obs is not None:
+                r.next_raw_obs[t] = self.obs
+                for i in np.flatnonzero(term | trunc):  # not the reset observation
+                    r.next_raw_obs[t, i] = info["final_obs"][i]
             r.actions[t], r.env_actions[t], r.logp[t] = action, env_action, logp
             r.env_rewards[t], r.terminated[t], r.truncated[t] = reward, term, trunc
             obs_n = norm(self.obs).reshape(N, -1)

@@ -14,12 +14,16 @@ class Pairs:
 
     ``obs`` are normalised with the agent's current filter (what GAIL's discriminator
     sees); ``raw_obs`` are the states as the environment gave them, for reward models that
-    keep a fixed transform of their own (RED).
+    keep a fixed transform of their own (RED). ``next_obs`` (normalised like ``obs``) and
+    ``terminated`` are the state each pair led to and whether the episode ended there by
+    termination; the loop fills them only for reward models that set ``needs_next_obs``.
     """
 
     obs: np.ndarray
     actions: np.ndarray
     raw_obs: np.ndarray | None = None
+    next_obs: np.ndarray | None = None
+    terminated: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.obs.shape[0])
