@@ -2,8 +2,8 @@
 
     python benchmarks/keydoor_encoders.py [--size 8] [--train 180] [--epochs 60]
 
-Supervised BC of the library's actor (``ActorCritic`` with ``encoder="mlp"`` or
-``"conv"``) on the first ``--train`` shipped A* trajectories, Adam at a constant 1e-3,
+Supervised BC of the library's actor (``ActorCritic`` with ``encoder="mlp"``,
+``"conv"`` or ``"ego"``) on the first ``--train`` shipped A* trajectories, Adam at a constant 1e-3,
 minibatches of 128; then the validation accuracy on the last 20 trajectories (layouts it
 never saw) and the success rate of 200 fresh episodes, with sampled and greedy actions.
 """
@@ -87,7 +87,7 @@ def main() -> None:
     print(f"Key-Door {args.size}x{args.size}: BC from {args.train} A* trajectories, "
           f"{args.epochs} epochs; accuracy on 20 unseen trajectories, success over 200 "
           "new episodes")
-    for encoder in ("mlp", "conv"):
+    for encoder in ("mlp", "conv", "ego"):
         acc, sampled, greedy, seconds = clone(args.size, encoder, args.train, args.epochs,
                                               args.seed)
         print(f"  {encoder:5s} val accuracy {acc:.3f}  success {sampled:.3f} sampled, "

@@ -15,7 +15,7 @@ PAPER_BUDGETS = {"Hopper-v5": 1_000_000, "Reacher-v5": 2_000_000, "Ant-v5": 3_00
 
 LEARNERS = ("ppo", "a2c", "reinforce")
 CRITICS = ("bce", "wasserstein", "logd", "potential")
-ENCODERS = ("mlp", "conv")
+ENCODERS = ("mlp", "conv", "ego")
 # CNN sizes for image observations (bcgail.nets.cnn.CNN_SIZES)
 CNNS = ("small", "authors")
 
@@ -131,9 +131,12 @@ class TrainConfig:
     max_grad_norm: float = 0.5
     shared_trunk: bool = False
     # "mlp": MLPs on the observation; "conv": a small convolution over a grid of object
-    # ids, shared by policy and value, and one in the critic (the grid world's setting)
+    # ids, shared by policy and value, and one in the critic (the grid world's setting);
+    # "ego": the same convolution over the Key-Door grid shifted to centre on the agent
+    # (nets/grid.py), for the policy, the value and the critic
     encoder: str = "mlp"
-    # the critic's (discriminator's) own encoder, "mlp" or "conv"; None: ``encoder``'s.
+    # the critic's (discriminator's) own encoder, "mlp", "conv" or "ego"; None:
+    # ``encoder``'s.
     # "mlp" on a grid reads the flat one-hot grid: about 5x cheaper per critic step with
     # the gradient penalty at 12x12 than the convolution (benchmarks/keydoor.py)
     disc_encoder: str | None = None
@@ -276,8 +279,8 @@ class TrainConfig:
         if self.cnn is not None and self.cnn not in CNNS:
             raise UserError(f"--cnn must be one of {', '.join(CNNS)}, got {self.cnn!r}")
         if self.disc_encoder is not None and self.disc_encoder not in ENCODERS:
-            raise UserError(f"--disc-encoder must be one of {', '.join(ENCODERS)}, got "
-                            f"{self.disc_encoder!r}")
+            raise UserError(f"--set disc_encoder must be one of {', '.join(ENCODERS)}, "
+                            f"got {self.disc_encoder!r}")
         if self.critic not in CRITICS:
             raise UserError(f"unknown critic {self.critic!r}; choose one of {', '.join(CRITICS)}")
         if not self.imitation_coef > 0 or not math.isfinite(self.imitation_coef):

@@ -24,6 +24,7 @@ from bcgail.checkpoint import (CHECKPOINT, check_resumable, load_resume_checkpoi
 from bcgail.config import TrainConfig
 from bcgail.data.demonstrations import Demonstrations, check_fits_env, load_demos
 from bcgail.envs import make_env, make_vec_env
+from bcgail.envs.keydoor import keydoor_size
 from bcgail.errors import UserError
 from bcgail.evaluation import EvalResult, evaluate, normalized_score
 from bcgail.learners.loop import LoopSettings, OnPolicyLoop
@@ -122,6 +123,12 @@ def prepare(config: TrainConfig, out: str | Path) -> Prepared:
     if config.encoder == "conv" and grid_shape(env.observation_space) is None:
         raise UserError(f"--encoder conv needs a 2-D grid of object ids, not observations "
                         f"{env.observation_space}; use --encoder mlp")
+    for flag, value in (("--encoder", config.encoder),
+                        ("--set disc_encoder=", config.disc_encoder)):
+        if value == "ego" and keydoor_size(config.env) is None:
+            raise UserError(f"{flag}{'' if flag.endswith('=') else ' '}ego centres the view "
+                            f"on the Key-Door agent; {config.env} is not a Key-Door env (use "
+                            "conv or mlp)")
     if config.disc_encoder == "conv" and grid_shape(env.observation_space) is None:
         raise UserError(f"--set disc_encoder=conv needs a 2-D grid of object ids, not "
                         f"observations {env.observation_space}; use disc_encoder=mlp")
@@ -338,7 +345,8 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
     obs_dim, act_dim, discrete = space_dims(observation_space, action_space)
     categories = obs_categories(observation_space)
     disc_encoder = cfg.encoder if cfg.disc_encoder is None else cfg.disc_encoder
-    grid = grid_shape(observation_space) if disc_encoder == "conv" else None
+    grid = grid_shape(observation_space) if disc_encoder in ("conv", "ego") else None
+    egocentric = disc_encoder == "ego"
     action_head = cfg.disc_action_input == "head"
     state_only = cfg.disc_action_input == "none"
 
@@ -353,11 +361,12 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
                                      cfg.imitation_coef, not cfg.frozen_discriminator,
                                      categories, grid, action_head=action_head,
                                      action_negatives=cfg.critic_action_negatives,
-                                     centre=cfg.critic_centre, state_only=state_only)
+                                     centre=cfg.critic_centre, state_only=state_only,
+                                     egocentric=egocentric)
         kwargs: dict[str, Any] = dict(
             trainable=not cfg.frozen_discriminator, obs_categories=categories, grid=grid,
             image=image_shape(observation_space), cnn=cfg.cnn or "small",
-            action_head=action_head, state_only=state_only)
+            action_head=action_head, state_only=state_only, egocentric=egocentric)
         if cfg.critic == "potential":
             del kwargs["state_only"]  # always: a potential is a function of the state
             return PotentialShaping(obs_dim, act_dim, discrete, config, generator,

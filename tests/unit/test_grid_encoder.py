@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from bcgail.envs.keydoor import AGENT, GOAL, KEY, WALL, KeyDoorVectorEnv
+from bcgail.envs.keydoor import AGENT, AGENT_WITH_KEY, GOAL, KEY, WALL, KeyDoorVectorEnv
 from bcgail.nets.agent import Agent
-from bcgail.nets.grid import GridConv
+from bcgail.nets.grid import GridConv, recentre
 from bcgail.nets.mlp import one_hot_numpy
 from bcgail.nets.policy import TorchPolicy
 from bcgail.rewards.base import Pairs
@@ -82,3 +82,61 @@ def test_conv_features_move_with_the_objects() -> None:
     # Two 3x3 layers see 2 cells each way: compare where that stays inside both grids.
     torch.testing.assert_close(fa[..., 2:8, 2:7], fb[..., 2:8, 3:8])
     assert not torch.allclose(fa[..., 2:8, 2:7], fa[..., 2:8, 3:8])
+
+
+def test_the_egocentric_view_centres_the_agent_and_marks_the_outside() -> None:
+    grid = np.zeros((3, 4), dtype=np.float32)
+    grid[0, 0], grid[2, 3], grid[1, 2] = AGENT_WITH_KEY, GOAL, WALL
+    view = recentre(torch.from_numpy(grid.reshape(1, -1)), (3, 4), 9).reshape(5, 7)
+    assert view[2, 3] == AGENT_WITH_KEY  # the centre of the (2H - 1, 2W - 1) view
+    assert view[4, 6] == GOAL and view[3, 5] == WALL  # the same offsets from the agent
+    assert (view[:2] == 9).all() and (view[:, :3] == 9).all()  # beyond the grid
+    # Every cell of the grid is in the view once, wherever the agent stands.
+    for cell in range(12):
+        g = np.zeros(12, dtype=np.float32)
+        g[cell] = AGENT
+        v = recentre(torch.from_numpy(g[None]), (3, 4), 9)
+        assert int((v != 9).sum()) == 12 and int((v == AGENT).sum()) == 1
+
+
+def test_egocentric_features_do_not_move_with_the_agent() -> None:
+    # Why the egocentric encoder generalises further: the agent and what lies around it,
+    # moved together anywhere on the grid, give the same features (away from the border,
+    # which shows in the view as "outside").
+    torch.manual_seed(0)
+    env = KeyDoorVectorEnv(1, 10)
+    agent = Agent.for_spaces(env.single_observation_space, env.single_action_space,
+                             encoder="ego")
+    a = np.zeros((10, 10), dtype=np.float32)
+    a[4, 4], a[4, 6], a[6, 5] = AGENT, KEY, GOAL
+    b = np.roll(np.roll(a, 1, axis=1), 1, axis=0)
+    with torch.no_grad():
+        fa, fb = (agent.policy.encode(torch.from_numpy(g.reshape(1, -1))).reshape(8, 19, 19)
+                  for g in (a, b))
+    # The view is shifted by the move, so the grid's border moves in it: compare the
+    # part whose receptive fields lie inside the grid in both.
+    torch.testing.assert_close(fa[:, 7:12, 7:12], fb[:, 7:12, 7:12])
+    assert fa[:, 7:12, 7:12].abs().sum() > 1.0  # features, not a block of zeros
+    logits = agent.policy.distribution(torch.from_numpy(np.stack([a, b]).reshape(2, -1))).logits
+    assert not torch.equal(logits[0], logits[1])  # the border is in the view: not identical
+
+
+def test_ego_snapshot_matches_and_ego_critic_separates_expert_from_policy(tmp_path) -> None:
+    env = KeyDoorVectorEnv(64, 6)
+    obs, _ = env.reset(seed=0)
+    agent = Agent.for_spaces(env.single_observation_space, env.single_action_space,
+                             encoder="ego")
+    flat = obs.reshape(64, -1).astype(np.float32)
+    snap, _, _ = assert_snapshot_matches(agent, flat)
+    assert isinstance(snap, TorchPolicy) and snap.paired is not None
+    agent.save(tmp_path / "policy.pt")
+    assert Agent.load(tmp_path / "policy.pt").policy.encoder == "ego"
+    torch.manual_seed(0)
+    expert = Pairs(flat, np.ones(64, dtype=np.int64), flat)
+    policy = Pairs(flat, np.full(64, 4, dtype=np.int64), flat)
+    critic = WassersteinCritic(36, 6, True, DiscriminatorConfig(hidden=16, batch_size=16,
+                                                                epochs=40, warmup_iterations=0),
+                               torch.Generator().manual_seed(0), obs_categories=9,
+                               grid=(6, 6), egocentric=True)
+    assert critic.net.state_dim == 11 * 11 * 10  # the view's cells, one more id
+    assert critic.update(policy, expert, iteration=3)["critic_gap"] > 0.5

@@ -152,7 +152,7 @@ def test_disc_encoder_picks_the_critics_own_encoder() -> None:
 
     env = KeyDoorVectorEnv(1, 8)
     spaces = env.single_observation_space, env.single_action_space
-    for disc_encoder, conv in ((None, True), ("conv", True), ("mlp", False)):
+    for disc_encoder, conv in ((None, True), ("conv", True), ("mlp", False), ("ego", True)):
         config = TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail", disc_encoder=disc_encoder)
         critic = make_reward_model(config, method_for("gail"), *spaces,
                                    torch.Generator().manual_seed(0))
@@ -160,7 +160,9 @@ def test_disc_encoder_picks_the_critics_own_encoder() -> None:
         assert isinstance(critic.net, GridPairNet) == conv
         if not conv:  # the flat one-hot grid and the one-hot action
             assert critic.net[0].in_features == 64 * 9 + 6
-    with pytest.raises(UserError, match="disc-encoder must be one of"):
+        else:  # ego: the 15x15 view of the 8x8 grid, with one more id for "outside"
+            assert critic.net.state_dim == (15 * 15 * 10 if disc_encoder == "ego" else 64 * 9)
+    with pytest.raises(UserError, match="disc_encoder must be one of"):
         TrainConfig.for_env("KeyDoor-8x8-v0", disc_encoder="cnn").validate()
 
 

@@ -79,7 +79,7 @@ class Agent:
         policy = ActorCritic(spec["obs_dim"], spec["act_dim"], spec["discrete"],
                              shared=spec["shared"], categories=spec.get("categories") or None,
                              encoder=encoder,
-                             grid=obs_shape if encoder == "conv" else None,  # type: ignore[arg-type]
+                             grid=obs_shape if encoder in ("conv", "ego") else None,  # type: ignore[arg-type]
                              image=obs_shape if encoder == "cnn" else None,  # type: ignore[arg-type]
                              cnn=spec.get("cnn") or "small")
         agent = cls(policy, ObservationNormalizer(tuple(spec["obs_shape"])),

@@ -5,6 +5,13 @@ convolution is translation-equivariant, so "key to my left" means the same thing
 on the grid. Cloned from 180 of the 8x8 A* demos (``benchmarks/keydoor_encoders.py``),
 the MLP predicts the expert's action on unseen layouts 53 % of the time and the 8-channel,
 2-layer encoder below 80 %; 16 channels gained 2 points of accuracy for twice the cost.
+
+The convolution's features are still flattened by cell, so what follows them has to learn
+"the key is two cells left of the agent" for every cell the agent can stand on. The
+egocentric encoder (``encoder="ego"``) first shifts the grid so that the agent's cell is
+the centre of a ``(2H - 1, 2W - 1)`` view (cells beyond the grid take an extra "outside"
+id, so nothing is lost): the same relative layout then gives the same features wherever
+it lies.
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from bcgail.envs.keydoor import AGENT, AGENT_ON_KEY, AGENT_WITH_KEY
 from bcgail.nets.mlp import mlp, one_hot_float
 
 CHANNELS = 8
@@ -21,6 +29,34 @@ LAYERS = 2
 # update; it only has to tell expert pairs from the current policy's, so it gets less.
 CRITIC_CHANNELS = 8
 CRITIC_LAYERS = 1
+# The ids that mark the cell an egocentric view is centred on: the Key-Door agent (alone,
+# with the key, or standing on it); every Key-Door grid shows exactly one of them.
+AGENT_IDS = (AGENT, AGENT_WITH_KEY, AGENT_ON_KEY)
+
+
+def egocentric_shape(shape: tuple[int, int]) -> tuple[int, int]:
+    """The ``(2H - 1, 2W - 1)`` view that holds an ``(H, W)`` grid around any of its cells."""
+    return 2 * shape[0] - 1, 2 * shape[1] - 1
+
+
+def recentre(ids: torch.Tensor, shape: tuple[int, int], outside: int) -> torch.Tensor:
+    """Flat ids ``(batch, H * W)`` -> flat ids of the egocentric view ``(batch, (2H - 1) *
+    (2W - 1))``: the grid shifted so that its agent cell (:data:`AGENT_IDS`) is the centre,
+    the view's cells beyond the grid set to ``outside``. A grid without an agent cell is
+    centred on its first cell."""
+    h, w = shape
+    ids = ids.long()
+    is_agent = torch.zeros_like(ids, dtype=torch.bool)
+    for agent_id in AGENT_IDS:
+        is_agent |= ids == agent_id
+    where = is_agent.to(torch.uint8).argmax(dim=1)  # the first agent cell
+    row, col = where // w, where % w
+    rows = row[:, None] + torch.arange(2 * h - 1) - (h - 1)  # (batch, 2H - 1)
+    cols = col[:, None] + torch.arange(2 * w - 1) - (w - 1)  # (batch, 2W - 1)
+    inside = ((rows >= 0) & (rows < h))[:, :, None] & ((cols >= 0) & (cols < w))[:, None, :]
+    source = rows.clamp(0, h - 1)[:, :, None] * w + cols.clamp(0, w - 1)[:, None, :]
+    view = torch.gather(ids, 1, source.flatten(1)).reshape(inside.shape)
+    return torch.where(inside, view, torch.full_like(view, outside)).flatten(1)
 
 
 class GridConv(nn.Module):
@@ -31,14 +67,20 @@ class GridConv(nn.Module):
         categories: number of object ids.
         channels: channels of each convolution.
         layers: number of convolutions (padding keeps the grid's size).
+        egocentric: read the grid through :func:`recentre` first (the view is then the
+            grid's :func:`egocentric_shape` with one more id, "outside").
     """
 
     def __init__(self, shape: tuple[int, int], categories: int, channels: int = CHANNELS,
-                 layers: int = LAYERS) -> None:
+                 layers: int = LAYERS, egocentric: bool = False) -> None:
         super().__init__()
-        self.shape, self.categories = (int(shape[0]), int(shape[1])), categories
+        self.grid_shape = (int(shape[0]), int(shape[1]))
+        self.egocentric = egocentric
+        # What the convolutions read: the grid itself, or the egocentric view of it.
+        self.shape = egocentric_shape(self.grid_shape) if egocentric else self.grid_shape
+        self.categories = categories + 1 if egocentric else categories
         convs: list[nn.Module] = []
-        c_in = categories
+        c_in = self.categories
         for _ in range(layers):
             conv = nn.Conv2d(c_in, channels, 3, padding=1)
             nn.init.orthogonal_(conv.weight, gain=2 ** 0.5)
@@ -49,11 +91,21 @@ class GridConv(nn.Module):
         self.out_dim = channels * self.shape[0] * self.shape[1]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.from_one_hot(one_hot_float(x, self.categories))
+        return self._convolve(one_hot_float(self.view(x), self.categories))
+
+    def view(self, x: torch.Tensor) -> torch.Tensor:
+        """The flat ids the convolutions read: ``x`` itself, or its egocentric view."""
+        return recentre(x, self.grid_shape, self.categories - 1) if self.egocentric else x
 
     def from_one_hot(self, x: torch.Tensor) -> torch.Tensor:
         """The same encoder applied to an already one-hot (or mixed) grid
-        ``(batch, H * W * categories)``, cell-major as :func:`one_hot` flattens it."""
+        ``(batch, H * W * categories)``, cell-major as :func:`one_hot` flattens it (not
+        for an egocentric encoder: a mix of two grids has no one agent cell)."""
+        if self.egocentric:
+            raise ValueError("an egocentric encoder reads object ids, not one-hot grids")
+        return self._convolve(x)
+
+    def _convolve(self, x: torch.Tensor) -> torch.Tensor:
         grid = x.reshape(-1, *self.shape, self.categories).permute(0, 3, 1, 2)
         return self.convs(grid).flatten(1)
 
@@ -157,9 +209,11 @@ class PairedGridConv:
     def __init__(self, a: GridConv, b: GridConv) -> None:
         convs_a = [m for m in a.convs if isinstance(m, nn.Conv2d)]
         convs_b = [m for m in b.convs if isinstance(m, nn.Conv2d)]
-        if a.shape != b.shape or a.categories != b.categories or len(convs_a) != len(convs_b):
+        if (a.shape != b.shape or a.categories != b.categories or len(convs_a) != len(convs_b)
+                or a.egocentric != b.egocentric):
             raise ValueError("PairedGridConv needs two encoders of the same grid and depth")
         self.shape, self.categories = a.shape, a.categories
+        self.view = a.view  # the same for both: the grid, or its egocentric view
         self.channels = convs_a[0].out_channels
         self.layers = [(torch.cat([ca.weight, cb.weight]).detach().clone(),
                         torch.cat([ca.bias, cb.bias]).detach().clone())
@@ -168,7 +222,7 @@ class PairedGridConv:
     @torch.no_grad()
     def __call__(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Flat ids ``(batch, H * W)`` -> (features of ``a``, features of ``b``)."""
-        grid = one_hot_float(x, self.categories)
+        grid = one_hot_float(self.view(x), self.categories)
         h = grid.reshape(-1, *self.shape, self.categories).permute(0, 3, 1, 2)
         for k, (weight, bias) in enumerate(self.layers):
             # The first layer reads the shared grid; later ones each encoder's own channels.

@@ -113,14 +113,16 @@ class ActorCritic(nn.Module):
             self.encode = self.value_encode = encode
             self.actor = mlp([encode.out_dim, act_dim], out_gain=0.01)
             self.critic = mlp([encode.out_dim, 1], out_gain=1.0)
-        elif encoder == "conv":
+        elif encoder in ("conv", "ego"):
             if categories is None or grid is None or grid[0] * grid[1] != obs_dim:
-                raise ValueError("the conv encoder needs a 2-D grid of object ids")
-            conv = GridConv(grid, categories)
+                raise ValueError(f"the {encoder} encoder needs a 2-D grid of object ids")
+            ego = encoder == "ego"
+            conv = GridConv(grid, categories, egocentric=ego)
             self.encode: nn.Module = conv
             # Separate by default: value regression on noisy Monte-Carlo returns through
             # a shared encoder held in-framework BC on 8x8 at 4 % success.
-            self.value_encode: nn.Module = conv if shared else GridConv(grid, categories)
+            self.value_encode: nn.Module = conv if shared else GridConv(grid, categories,
+                                                                          egocentric=ego)
             sizes = [conv.out_dim, *hidden]
         elif encoder == "mlp":
             self.encode = OneHot(categories) if categories else nn.Identity()
@@ -186,7 +188,7 @@ class ActorCritic(nn.Module):
             # One encoder shared by both heads: TorchPolicy runs it once per step.
             return TorchPolicy(copy.deepcopy(self).requires_grad_(False), log_std,
                                self.discrete, None)
-        if self.encoder == "conv":
+        if self.encoder in ("conv", "ego"):
             net = copy.deepcopy(self).requires_grad_(False)
             # Separate encoders: both run as one convolution per layer in rollouts.
             paired = None if self.shared else PairedGridConv(net.encode, net.value_encode)

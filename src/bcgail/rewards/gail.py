@@ -10,7 +10,7 @@ import torch.nn.functional as F
 
 from bcgail.minibatches import minibatch_indices
 from bcgail.nets.cnn import ImagePairNet, ImagePairRows
-from bcgail.nets.grid import ActionHead, GridPairNet, StateOnly
+from bcgail.nets.grid import ActionHead, GridPairNet, StateOnly, egocentric_shape, recentre
 from bcgail.nets.mlp import mlp, one_hot_float
 from bcgail.rewards.base import Pairs
 
@@ -59,12 +59,17 @@ def action_tensor(pairs: Pairs, n_actions: int | None) -> torch.Tensor:
     return torch.as_tensor(pairs.actions, dtype=torch.float32).reshape(len(pairs), -1)
 
 
-def pairs_tensor(pairs: Pairs, n_actions: int | None, obs_categories: int | None = None
-                 ) -> torch.Tensor:
+def pairs_tensor(pairs: Pairs, n_actions: int | None, obs_categories: int | None = None,
+                 egocentric: tuple[int, int] | None = None) -> torch.Tensor:
     """Concatenate flat states with actions (one-hot when ``n_actions`` is given; states
-    one-hot too when they are grids of ``obs_categories`` object ids)."""
+    one-hot too when they are grids of ``obs_categories`` object ids). ``egocentric``: the
+    grids' ``(H, W)``, to one-hot their egocentric views instead (:func:`recentre`, one
+    more id for "outside")."""
     if obs_categories is not None:  # the ids as they are: no float copy before the lookup
         ids = torch.as_tensor(pairs.obs).reshape(len(pairs), -1)
+        if egocentric is not None:
+            ids = recentre(ids, egocentric, obs_categories)
+            obs_categories += 1
         obs = one_hot_float(ids, obs_categories).flatten(1)
     else:
         obs = torch.as_tensor(pairs.obs, dtype=torch.float32).reshape(len(pairs), -1)
@@ -90,6 +95,9 @@ class GAILDiscriminator:
         obs_categories: states are grids of this many object ids, one-hot encoded.
         grid: the grid's ``(H, W)`` to read the one-hot state with a convolution
             (:class:`GridPairNet`) instead of an MLP; needs ``obs_categories``.
+        egocentric: read each grid state as its egocentric view (the grid re-centred on
+            the agent, :func:`recentre`) with the convolution of ``grid``'s view shape;
+            needs ``grid``.
         image: uint8 image states of this ``(C, H, W)``: read by an :class:`ImagePairNet`
             of size ``cnn`` ("small" or "authors"); the pairs then carry uint8 pixels and
             each minibatch is scaled to [0, 1] when it is drawn (:class:`ImagePairRows`).
@@ -104,7 +112,10 @@ class GAILDiscriminator:
                  generator: torch.Generator, trainable: bool = True,
                  obs_categories: int | None = None, grid: tuple[int, int] | None = None,
                  image: tuple[int, int, int] | None = None, cnn: str = "small",
-                 action_head: bool = False, state_only: bool = False) -> None:
+                 action_head: bool = False, state_only: bool = False,
+                 egocentric: bool = False) -> None:
+        if egocentric and (grid is None or obs_categories is None):
+            raise ValueError("an egocentric critic needs a grid of object ids")
         if action_head and (not discrete or image is not None):
             raise ValueError("action_head needs discrete actions and non-image states")
         if state_only and (image is not None or action_head):
@@ -113,6 +124,12 @@ class GAILDiscriminator:
         self.n_actions = act_dim if discrete else None
         self.obs_categories = obs_categories
         self.image = image
+        self.egocentric = grid if egocentric else None
+        if egocentric:
+            assert grid is not None and obs_categories is not None
+            # The net reads the view: its shape and one more id ("outside").
+            grid, obs_categories = egocentric_shape(grid), obs_categories + 1
+            obs_dim = grid[0] * grid[1]
         h = config.hidden
         state_dim = obs_dim * (obs_categories or 1)  # the flat (one-hot) state's width
         self.net: torch.nn.Module
@@ -192,7 +209,7 @@ class GAILDiscriminator:
             net: ImagePairNet = self.net  # type: ignore[assignment]
             return ImagePairRows.from_pixels(pixels, action_tensor(pairs, self.n_actions),
                                              self.image, net.pool)
-        return pairs_tensor(pairs, self.n_actions, self.obs_categories)
+        return pairs_tensor(pairs, self.n_actions, self.obs_categories, self.egocentric)
 
     def _net_all(self, x: torch.Tensor | ImagePairRows) -> torch.Tensor:
         """The net on every row of ``x``; image rows in chunks of :data:`IMAGE_CHUNK`."""

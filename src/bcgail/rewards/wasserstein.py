@@ -42,9 +42,11 @@ class WassersteinCritic(GAILDiscriminator):
                  generator: torch.Generator, coef: float = 1.0, trainable: bool = True,
                  obs_categories: int | None = None, grid: tuple[int, int] | None = None,
                  action_head: bool = False, action_negatives: float = 0.0,
-                 centre: str = "midpoint", state_only: bool = False) -> None:
+                 centre: str = "midpoint", state_only: bool = False,
+                 egocentric: bool = False) -> None:
         super().__init__(obs_dim, act_dim, discrete, config, generator, trainable,
-                         obs_categories, grid, action_head=action_head, state_only=state_only)
+                         obs_categories, grid, action_head=action_head, state_only=state_only,
+                         egocentric=egocentric)
         if action_negatives and not action_head:
             raise ValueError("action_negatives needs action_head")
         if centre not in CENTRES:
