@@ -114,8 +114,8 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
                    help="mlp: MLPs on the (one-hot) observation; conv: an 8-channel, "
                         "2-layer 3x3 convolution over a grid of object ids before the "
                         "policy, value and critic; ego (Key-Door): the convolution over the "
-                        "grid re-centred on the agent, for policy and value (mlp; Key-Door: "
-                        "conv)")
+                        "grid re-centred on the agent, for policy, value and critic (mlp; "
+                        "Key-Door: ego)")
     g.add_argument("--cnn", default=None, choices=CNNS,
                    help="CNN size for image observations (CarRacingFast-v0 only): small "
                         "(the default there) or authors (their Nature-style policy CNN "

@@ -61,9 +61,10 @@ def env_defaults(env_id: str) -> dict[str, Any]:
 
     The Key-Door grid world (method.md section 5) uses REINFORCE on a sparse reward with
     a Wasserstein critic added to it, and here a small convolution over the one-hot grid
-    (``encoder="conv"``, see :mod:`bcgail.nets.grid`). The paper gives no learner settings
-    for it; these
-    were chosen in short runs on the 8x8 grid: 64 batched envs x 32 steps per iteration,
+    re-centred on the agent, for the policy, the value and the critic (``encoder="ego"``,
+    see :mod:`bcgail.nets.grid`; BC from 180 8x8 demonstrations succeeds in 0.89 of new
+    episodes with it, 0.25 with the plain grid's ``"conv"``). The paper gives no learner
+    settings for it; these were chosen in short runs on the 8x8 grid: 64 batched envs x 32 steps per iteration,
     one gradient pass in 16 minibatches (so that the BC term gets enough steps), lr 1e-3,
     entropy bonus 0.01, no reward normalisation (the env reward keeps its meaning next to
     the critic's), critic 64-64 with one epoch of 256-pair minibatches per iteration and
@@ -81,7 +82,7 @@ def env_defaults(env_id: str) -> dict[str, Any]:
             "critic": "wasserstein", "imitation_coef": 0.1, "disc_hidden": 64,
             "disc_batch": 256, "disc_warmup_iterations": 0, "disc_epochs": 1,
             "half_life": None, "half_life_steps": 200_000,
-            "encoder": "conv", "n_demos": KEYDOOR_DEMOS.get(size, 200), "steps": 1_000_000}
+            "encoder": "ego", "n_demos": KEYDOOR_DEMOS.get(size, 200), "steps": 1_000_000}
 
 
 @dataclass

@@ -30,7 +30,7 @@ def test_astar_demos_then_each_grid_method(tmp_path: Path) -> None:
         # The grid's defaults: REINFORCE, a Wasserstein critic added to the env reward.
         assert config["learner"] == "reinforce" and config["normalize_reward"] is False
         assert config["critic"] == "wasserstein" and config["epochs"] == 1
-        assert config["encoder"] == "conv"
+        assert config["encoder"] == "ego"
         final = json.loads((out / "final.json").read_text())
         # An episode's return is its success, 0 or 1: the mean is the success rate.
         assert len(final["returns"]) == 2 and set(final["returns"]) <= {0.0, 1.0}

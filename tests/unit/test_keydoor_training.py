@@ -160,8 +160,10 @@ def test_disc_encoder_picks_the_critics_own_encoder() -> None:
         assert isinstance(critic.net, GridPairNet) == conv
         if not conv:  # the flat one-hot grid and the one-hot action
             assert critic.net[0].in_features == 64 * 9 + 6
-        else:  # ego: the 15x15 view of the 8x8 grid, with one more id for "outside"
-            assert critic.net.state_dim == (15 * 15 * 10 if disc_encoder == "ego" else 64 * 9)
+        else:  # ego (the grid's default encoder, so also None): the 15x15 view of the
+            # 8x8 grid, with one more id for "outside"
+            ego = disc_encoder in (None, "ego")
+            assert critic.net.state_dim == (15 * 15 * 10 if ego else 64 * 9)
     with pytest.raises(UserError, match="disc_encoder must be one of"):
         TrainConfig.for_env("KeyDoor-8x8-v0", disc_encoder="cnn").validate()
 
@@ -249,7 +251,9 @@ def test_disc_action_input_head_scores_each_action_from_the_state() -> None:
     env = KeyDoorVectorEnv(1, 8)
     spaces = env.single_observation_space, env.single_action_space
     assert TrainConfig().disc_action_input == "concat"  # the default, MuJoCo's included
-    config = TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail", disc_action_input="head")
+    # the plain grid's convolution, whose one-hot rows this test builds by hand
+    config = TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail", disc_action_input="head",
+                                 disc_encoder="conv")
     config.validate()
     critic = make_reward_model(config, method_for("gail"), *spaces,
                                torch.Generator().manual_seed(0))
