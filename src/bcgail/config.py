@@ -64,13 +64,13 @@ def env_defaults(env_id: str) -> dict[str, Any]:
     re-centred on the agent, for the policy, the value and the critic (``encoder="ego"``,
     see :mod:`bcgail.nets.grid`; BC from 180 8x8 demonstrations succeeds in 0.89 of new
     episodes with it, 0.25 with the plain grid's ``"conv"``). The paper gives no learner
-    settings for it; these were chosen in short runs on the 8x8 grid: 64 batched envs x 32 steps per iteration,
-    one gradient pass in 16 minibatches (so that the BC term gets enough steps), lr 1e-3,
-    entropy bonus 0.01, no reward normalisation (the env reward keeps its meaning next to
-    the critic's), critic 64-64 with one epoch of 256-pair minibatches per iteration and
-    no warm-up, imitation weight 0.1, alpha's half-life 200k env steps (10 iterations of
-    2k steps would end the BC term within 50k steps), 1M steps, and the paper's number of
-    expert trajectories for the size.
+    settings for it; these were chosen in short runs on the 8x8 grid: 64 batched envs x
+    32 steps per iteration, one gradient pass in 16 minibatches (so that the BC term gets
+    enough steps), lr 1e-3, entropy bonus 0.01, no reward normalisation (the env reward
+    keeps its meaning next to the critic's), critic 64-64 with one epoch of 256-pair
+    minibatches per iteration and no warm-up, imitation weight 0.1, alpha's half-life
+    200k env steps (10 iterations of 2k steps would end the BC term within 50k steps),
+    1M steps, and the paper's number of expert trajectories for the size.
     """
     from bcgail.envs.keydoor import keydoor_size
 
