@@ -123,12 +123,11 @@ def prepare(config: TrainConfig, out: str | Path) -> Prepared:
     if config.encoder == "conv" and grid_shape(env.observation_space) is None:
         raise UserError(f"--encoder conv needs a 2-D grid of object ids, not observations "
                         f"{env.observation_space}; use --encoder mlp")
-    for flag, value in (("--encoder", config.encoder),
+    for flag, value in (("--encoder ", config.encoder),
                         ("--set disc_encoder=", config.disc_encoder)):
         if value == "ego" and keydoor_size(config.env) is None:
-            raise UserError(f"{flag}{'' if flag.endswith('=') else ' '}ego centres the view "
-                            f"on the Key-Door agent; {config.env} is not a Key-Door env (use "
-                            "conv or mlp)")
+            raise UserError(f"{flag}ego centres the view on the Key-Door agent; {config.env} "
+                            "is not a Key-Door env (use conv or mlp)")
     if config.disc_encoder == "conv" and grid_shape(env.observation_space) is None:
         raise UserError(f"--set disc_encoder=conv needs a 2-D grid of object ids, not "
                         f"observations {env.observation_space}; use disc_encoder=mlp")

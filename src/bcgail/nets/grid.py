@@ -16,6 +16,8 @@ it lies.
 
 from __future__ import annotations
 
+from functools import cache
+
 import torch
 from torch import nn
 
@@ -44,19 +46,30 @@ def recentre(ids: torch.Tensor, shape: tuple[int, int], outside: int) -> torch.T
     (2W - 1))``: the grid shifted so that its agent cell (:data:`AGENT_IDS`) is the centre,
     the view's cells beyond the grid set to ``outside``. A grid without an agent cell is
     centred on its first cell."""
-    h, w = shape
     ids = ids.long()
-    is_agent = torch.zeros_like(ids, dtype=torch.bool)
-    for agent_id in AGENT_IDS:
-        is_agent |= ids == agent_id
+    is_agent = torch.isin(ids, _agent_ids())
     where = is_agent.to(torch.uint8).argmax(dim=1)  # the first agent cell
-    row, col = where // w, where % w
-    rows = row[:, None] + torch.arange(2 * h - 1) - (h - 1)  # (batch, 2H - 1)
-    cols = col[:, None] + torch.arange(2 * w - 1) - (w - 1)  # (batch, 2W - 1)
+    source, inside = _view_table(shape)
+    view = torch.gather(ids, 1, source[where])
+    return torch.where(inside[where], view, outside)
+
+
+@cache
+def _agent_ids() -> torch.Tensor:
+    return torch.tensor(AGENT_IDS)
+
+
+@cache
+def _view_table(shape: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+    # Built once per grid size (the rollout re-centres a grid at every env step): for an
+    # agent on each cell, the grid cell every view cell shows, and whether it is inside.
+    h, w = shape
+    agent = torch.arange(h * w)
+    rows = (agent // w)[:, None] + torch.arange(2 * h - 1) - (h - 1)  # (H * W, 2H - 1)
+    cols = (agent % w)[:, None] + torch.arange(2 * w - 1) - (w - 1)  # (H * W, 2W - 1)
     inside = ((rows >= 0) & (rows < h))[:, :, None] & ((cols >= 0) & (cols < w))[:, None, :]
     source = rows.clamp(0, h - 1)[:, :, None] * w + cols.clamp(0, w - 1)[:, None, :]
-    view = torch.gather(ids, 1, source.flatten(1)).reshape(inside.shape)
-    return torch.where(inside, view, torch.full_like(view, outside)).flatten(1)
+    return source.flatten(1), inside.flatten(1)
 
 
 class GridConv(nn.Module):
