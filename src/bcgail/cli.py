@@ -78,6 +78,14 @@ def _names(text: str) -> list[str]:
     return names
 
 
+def _seeds(text: str) -> list[int]:
+    try:
+        return [int(n) for n in _names(text)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of "
+                                         "integer seeds, e.g. 0,1") from None
+
+
 def _add_learner_options(p: argparse.ArgumentParser) -> None:
     d = TrainConfig()
     g = p.add_argument_group(
@@ -304,6 +312,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "starts a fresh running filter, as in the authors' code) (frozen)")
     _add_learner_options(tr)
     _add_run_options(tr)
+    tr.add_argument("--continue-from", default=None, metavar="RUN",
+                    help="go on from this finished, shorter run instead of step 0: same "
+                         "settings except --steps, trained with --lr-horizon equal to this "
+                         "run's --steps (a supervised bc run is copied whole); RUN is only "
+                         "read")
 
     rn = sub.add_parser("run", help="run a suite of experiments (resumable)", description=(
         "Run every (task, method, seed) of a suite, one process per run, --workers at a "
@@ -325,12 +338,20 @@ def build_parser() -> argparse.ArgumentParser:
                     help="Ray cluster address (e.g. ray://host:10001 or auto); default: "
                          "start a local Ray")
     rn.add_argument("--list", action="store_true", help="print the runs and exit")
+    rn.add_argument("--continue-from", default=None, metavar="DIR",
+                    help="the --out of a finished shorter suite (e.g. carracing-lite for "
+                         "carracing): each new run goes on from its finished counterpart "
+                         "there instead of step 0; runs DIR lacks start from 0. DIR is only "
+                         "read")
     rn.add_argument("--tasks", type=_names, default=None,
                     help="comma-separated envs of the suite to run now (default: all); the "
                          "rest can follow with another command on the same --out")
     rn.add_argument("--methods", type=_names, default=None,
                     help="comma-separated method names of the suite to run now, e.g. "
                          "bc-gail,gail,bc first (default: all)")
+    rn.add_argument("--seeds", type=_seeds, default=None,
+                    help="comma-separated seeds of the suite to run now, e.g. 0 (default: "
+                         "all)")
     rp = sub.add_parser("report", help="tables and figures of a suite's results")
     rp.add_argument("dirs", nargs="+", metavar="DIR",
                     help="the --out of `bcgail run`; several are pooled into one report")
@@ -459,7 +480,7 @@ def _print_final(final: dict[str, Any], out: Path) -> None:
                  f"{final['expert_return']:.1f}, random {final['random_return']:.1f})")
     print(line)
     if final.get("steps_per_s"):
-        print(f"{final['env_steps']} env steps in {final['train_time_s']:.0f} s "
+        print(f"{final['env_steps']} env steps in {final['loop_time_s']:.0f} s "
               f"({final['steps_per_s']:.0f} steps/s); results in {out}")
     else:
         print(f"trained in {final['train_time_s']:.0f} s; results in {out}")
@@ -490,11 +511,13 @@ def cmd_train(args: argparse.Namespace, algo: str | None) -> int:
     from bcgail import training
 
     out = Path(args.out or f"runs/{algo}-{config.env}-seed{config.seed}")
-    prep = training.prepare(config, out)
+    prep = training.prepare(config, out, getattr(args, "continue_from", None))
+    if prep.continue_from is not None:
+        print(f"continuing {prep.continue_from} into {out}", file=sys.stderr, flush=True)
     cfg, sets = prep.config, set(getattr(args, "set", None) or [])
     from_file = bool(_saved_settings(args))
     print(show.start_line(
-        cfg, prep.method, out, resuming=prep.resume,
+        cfg, prep.method, out, resuming=prep.resume or prep.continue_from is not None,
         env_given=args.env is not None or from_file or any(x.startswith("env=") for x in sets),
         steps_given=(args.steps is not None or from_file
                      or any(x.startswith("steps=") for x in sets)),
@@ -826,7 +849,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from bcgail.runner import DONE, FAILED, last_lines, lock_suite_dir, run_suite
     from bcgail.suite import load_suite, select_runs
 
-    suite = select_runs(load_suite(args.suite), args.tasks, args.methods)
+    suite = select_runs(load_suite(args.suite), args.tasks, args.methods, args.seeds)
     if args.list:
         for spec in suite.runs:
             learner = f" learner={spec.config.learner}" if spec.config.learner else ""
@@ -841,7 +864,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     lock_suite_dir(out, args.workers, args.backend, args.address)
     print(f"suite {suite.name}: {len(suite.runs)} runs into {out} ({args.backend}, "
           f"{args.workers} at a time)", file=sys.stderr)
-    states = run_suite(suite, out, args.workers, args.backend, args.address)
+    states = run_suite(suite, out, args.workers, args.backend, args.address,
+                       continue_from=Path(args.continue_from) if args.continue_from else None)
     failed = [s for s in states if s.status == FAILED]
     done = sum(s.status == DONE for s in states)
     print(f"{done}/{len(states)} runs done, {len(failed)} failed", file=sys.stderr)

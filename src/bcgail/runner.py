@@ -28,6 +28,7 @@ from typing import TextIO
 from bcgail.atomic import write_json_atomic
 from bcgail.config import TrainConfig
 from bcgail.errors import UserError, install_hint
+from bcgail.extend import suite_counterpart
 from bcgail.locks import is_locked, lock_dir, release_dir
 from bcgail.suite import RunSpec, Suite
 
@@ -48,6 +49,8 @@ class RunState:
     status: str = QUEUED
     returncode: int | None = None
     started: float | None = None
+    # The finished shorter run this one goes on from (``bcgail run --continue-from``).
+    continue_from: Path | None = None
 
     def progress(self) -> float:
         """Fraction of the run's env steps done, from its ``metrics.csv``."""
@@ -66,9 +69,11 @@ class RunState:
             return 0.0
 
 
-def child_command(config_path: Path, out: Path) -> list[str]:
+def child_command(config_path: Path, out: Path, continue_from: Path | None = None
+                  ) -> list[str]:
     """The command that runs one configured run (this interpreter, this package)."""
-    return [sys.executable, "-m", "bcgail.runner", str(config_path), str(out)]
+    command = [sys.executable, "-m", "bcgail.runner", str(config_path), str(out)]
+    return command + ([str(continue_from)] if continue_from is not None else [])
 
 
 def prepare_states(suite: Suite, out: Path) -> list[RunState]:
@@ -100,7 +105,7 @@ def _launch_local(state: RunState, out: Path) -> subprocess.Popen:
     log = open(state.log, "a")  # appended: a resumed run keeps the earlier attempts' log
     _log_start(log)
     env = {**os.environ, "PYTHONUNBUFFERED": "1", RUNNER_PID: str(os.getpid())}
-    proc = subprocess.Popen(child_command(cfg_path, state.out), stdout=log,
+    proc = subprocess.Popen(child_command(cfg_path, state.out, state.continue_from), stdout=log,
                             stderr=subprocess.STDOUT, env=env)
     log.close()
     return proc
@@ -150,14 +155,17 @@ class LiveView:
 
 def run_suite(suite: Suite, out: Path, workers: int, backend: str = "local",
               address: str | None = None, stream: TextIO = sys.stderr,
-              poll: float = 0.5) -> list[RunState]:
+              poll: float = 0.5, continue_from: Path | None = None) -> list[RunState]:
     """Run every unfinished run of ``suite`` into ``out``; return the final states.
 
-    Holds the lock on ``out`` meanwhile: a second runner on it is refused.
+    Holds the lock on ``out`` meanwhile: a second runner on it is refused. With
+    ``continue_from`` (the ``--out`` of a shorter suite), each run not yet started goes on
+    from its finished counterpart there (see :mod:`bcgail.extend`).
     """
     lock_suite_dir(out, workers, backend, address)
     try:
-        return _run_suite_locked(suite, out, workers, backend, address, stream, poll)
+        return _run_suite_locked(suite, out, workers, backend, address, stream, poll,
+                                 continue_from)
     finally:
         release_dir(out)
 
@@ -194,8 +202,37 @@ def listed_runs(out: Path, states: list[RunState]) -> list[str]:
     return list(dict.fromkeys(keys + [s.spec.key for s in states]))
 
 
+def plan_continuations(states: list[RunState], root: Path) -> tuple[int, list[str]]:
+    """Point each run not yet started at its counterpart in ``root``; return how many
+    will continue and the keys that start from step 0 (``root`` lacks them).
+
+    Refuses, before anything is written, when a counterpart exists but cannot be
+    continued: starting that run from 0 instead would spend the compute the user meant
+    to save.
+    """
+    if not (root / ".suite" / "suite.json").is_file():
+        raise UserError(f"--continue-from {root} holds no suite (no .suite/suite.json); pass "
+                        "the --out of the shorter suite's `bcgail run`")
+    fresh, problems, continued = [], [], 0
+    for st in states:
+        if st.status == DONE or (st.out / "config.json").is_file():
+            continue  # finished, or started already (resumes as it is)
+        run, problem = suite_counterpart(root, st.spec.key, st.spec.config)
+        if problem is not None:
+            problems.append(problem)
+        elif run is None:
+            fresh.append(st.spec.key)
+        else:
+            st.continue_from, continued = run, continued + 1
+    if problems:
+        more = f" (and {len(problems) - 3} more)" if len(problems) > 3 else ""
+        raise UserError(f"--continue-from {root}: {'; '.join(problems[:3])}{more}")
+    return continued, fresh
+
+
 def _run_suite_locked(suite: Suite, out: Path, workers: int, backend: str,
-                      address: str | None, stream: TextIO, poll: float) -> list[RunState]:
+                      address: str | None, stream: TextIO, poll: float,
+                      continue_from: Path | None = None) -> list[RunState]:
     states = prepare_states(suite, out)
     for st in states:
         path = config_file(out, st.spec)
@@ -206,6 +243,11 @@ def _run_suite_locked(suite: Suite, out: Path, workers: int, backend: str,
                 # lose work silently, so refuse and say which run.
                 raise UserError(f"{out}: the suite's config for {st.spec.key} differs from the "
                                 "one it was started with; restore the suite or pass a new --out")
+    if continue_from is not None:
+        continued, fresh = plan_continuations(states, continue_from)
+        stream.write(f"continuing {continued} runs from {continue_from}"
+                     + (f"; {len(fresh)} start from step 0 (not there): {', '.join(fresh)}"
+                        if fresh else "") + "\n")
     for st in states:
         write_json_atomic(config_file(out, st.spec), st.spec.config.to_dict())
     write_json_atomic(out / ".suite" / "suite.json",
@@ -308,8 +350,8 @@ def _run_ray(states: list[RunState], out: Path, workers: int, address: str | Non
         pending = {}
         for st in states:
             if st.status == QUEUED:
-                ref = run_remote.remote(child_command(config_file(out, st.spec), st.out),
-                                        str(st.log))
+                ref = run_remote.remote(child_command(config_file(out, st.spec), st.out,
+                                                      st.continue_from), str(st.log))
                 pending[ref] = st
         # Ray schedules them as CPUs free up; those submitted are shown as running.
         for st in pending.values():
@@ -375,14 +417,15 @@ def die_with_runner() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Child entry point: ``python -m bcgail.runner CONFIG_JSON OUT`` trains one run."""
+    """Child entry point: ``python -m bcgail.runner CONFIG_JSON OUT [CONTINUE_FROM]``
+    trains one run."""
     from bcgail import training
 
     die_with_runner()
     args = sys.argv[1:] if argv is None else argv
     config = TrainConfig.from_dict(json.loads(Path(args[0]).read_text()))
     out = Path(args[1])
-    prep = training.prepare(config, out)
+    prep = training.prepare(config, out, args[2] if len(args) > 2 else None)
     final = training.run(prep)
     print(json.dumps({k: final.get(k) for k in ("return_mean", "return_std", "env_steps",
                                                 "normalized_score")}))

@@ -169,17 +169,21 @@ def load_suite(name_or_path: str) -> Suite:
                  runs)
 
 
-def select_runs(suite: Suite, tasks: list[str] | None, methods: list[str] | None) -> Suite:
-    """The suite cut down to the named tasks and methods (None keeps all), for running a
-    grid in stages into one output directory; unknown names are refused."""
+def select_runs(suite: Suite, tasks: list[str] | None, methods: list[str] | None,
+                seeds: list[int] | None = None) -> Suite:
+    """The suite cut down to the named tasks, methods and seeds (None keeps all), for
+    running a grid in stages into one output directory; unknown ones are refused."""
     for kind, wanted, have in (("task", tasks, [r.task for r in suite.runs]),
-                               ("method", methods, [r.method for r in suite.runs])):
+                               ("method", methods, [r.method for r in suite.runs]),
+                               ("seed", seeds, [r.seed for r in suite.runs])):
         unknown = sorted(set(wanted or ()) - set(have))
         if unknown:
-            raise UserError(f"suite {suite.name} has no {kind} {', '.join(unknown)}; choose "
-                            f"from {', '.join(dict.fromkeys(have))}")
+            raise UserError(f"suite {suite.name} has no {kind} "
+                            f"{', '.join(map(str, unknown))}; choose from "
+                            f"{', '.join(map(str, dict.fromkeys(have)))}")
     runs = [r for r in suite.runs if (tasks is None or r.task in tasks)
-            and (methods is None or r.method in methods)]
+            and (methods is None or r.method in methods)
+            and (seeds is None or r.seed in seeds)]
     return dataclasses.replace(suite, runs=runs)
 
 

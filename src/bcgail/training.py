@@ -27,6 +27,7 @@ from bcgail.envs import make_env, make_vec_env
 from bcgail.envs.keydoor import keydoor_size
 from bcgail.errors import UserError
 from bcgail.evaluation import EvalResult, evaluate, normalized_score
+from bcgail.extend import check_source, continue_into
 from bcgail.learners.loop import LoopSettings, OnPolicyLoop
 from bcgail.learners.base import LearnerConfig
 from bcgail.learners.policy_gradient import make_policy_gradient
@@ -55,6 +56,8 @@ class Prepared:
     out: Path
     demos: Demonstrations | None
     resume: bool = False
+    # A finished shorter run to go on from (``--continue-from``); None when resuming.
+    continue_from: Path | None = None
 
 
 def schedule_for(config: TrainConfig, method: Method) -> AlphaSchedule | None:
@@ -110,12 +113,16 @@ def check_out_dir(out: Path, config: TrainConfig) -> bool:
     return False
 
 
-def prepare(config: TrainConfig, out: str | Path) -> Prepared:
+def prepare(config: TrainConfig, out: str | Path,
+            continue_from: str | Path | None = None) -> Prepared:
     """Validate the config, the env, the demos and ``out``; resolve defaults.
 
     Raises :class:`UserError` for anything wrong; writes nothing. A valid run then takes
     the exclusive lock on ``out`` (creating it and its ``.lock`` file), held until
     :func:`run` finishes or the process ends, so a second writer of the same run is refused.
+    ``continue_from``: a finished shorter run of the same config that a new ``out`` starts
+    from (see :mod:`bcgail.extend`); ignored when ``out`` already holds this run (a rerun
+    of the same command resumes it).
     """
     config, method = resolve(config)
     env = make_env(config.env)
@@ -150,7 +157,11 @@ def prepare(config: TrainConfig, out: str | Path) -> Prepared:
         demos = demos.first(config.n_demos)
     env.close()
     out = Path(out)
-    check_out_dir(out, config)  # refuse a wrong --out before the lock creates anything
+    # Refuse a wrong --out or source before the lock creates anything.
+    source = None
+    if not check_out_dir(out, config) and continue_from is not None:
+        source = Path(continue_from)
+        check_source(source, config)
     lock_dir(out)
     try:
         # Again under the lock: another writer may have started or finished meanwhile.
@@ -160,7 +171,7 @@ def prepare(config: TrainConfig, out: str | Path) -> Prepared:
     except BaseException:
         release_dir(out)
         raise
-    return Prepared(config, method, out, demos, resume)
+    return Prepared(config, method, out, demos, resume, None if resume else source)
 
 
 def check_image_settings(config: TrainConfig, method: Method, observation_space: Any) -> None:
@@ -201,7 +212,11 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
     # spin-wait) on a small, shared machine. Results are reproducible for a fixed count.
     torch.set_num_threads(cfg.threads)
     out.mkdir(parents=True, exist_ok=True)
-    if not prep.resume:
+    if prep.continue_from is not None and continue_into(prep.continue_from, out, cfg):
+        # A supervised run, copied whole: the longer budget does not change it.
+        release_dir(out)
+        return json.loads((out / "final.json").read_text())
+    if not prep.resume and prep.continue_from is None:
         write_json_atomic(out / "config.json", {**cfg.to_dict(), PROVENANCE_KEY: provenance()})
     checkpoint, note = load_resume_checkpoint(out)
     if note is not None:
@@ -219,10 +234,11 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
     try:
         if method.supervised:
             agent, env_steps = _run_bc(cfg, demos, generator, logger, on_iteration, out), 0
-            # (pure BC takes no environment steps while it learns)
+            loop_time = 0.0  # (pure BC takes no environment steps while it learns)
         else:
-            agent, env_steps = _run_loop(cfg, method, demos, rng, generator, logger,
-                                         on_iteration, out, checkpoint, on_bc_epoch)
+            agent, env_steps, loop_time = _run_loop(cfg, method, demos, rng, generator,
+                                                    logger, on_iteration, out, checkpoint,
+                                                    on_bc_epoch)
     finally:
         logger.close()
     agent.save(out / "policy.pt")
@@ -231,7 +247,10 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
                       on_episode=on_eval)
     final = final_record(result, demos, cfg.eval_deterministic)
     final.update(env_steps=env_steps, train_time_s=train_time,
-                 steps_per_s=env_steps / train_time if env_steps else None)
+                 # The loop's time over every attempt: a resumed (or continued) run's
+                 # steps/s counts all its steps against all the time they took.
+                 loop_time_s=loop_time if env_steps else None,
+                 steps_per_s=env_steps / loop_time if env_steps and loop_time else None)
     write_json_atomic(out / "final.json", final)
     release_dir(out)  # finished: any later writer is refused by final.json instead
     return final
@@ -270,7 +289,7 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
               on_iteration: Callable[[dict[str, Any]], None] | None, out: Path,
               checkpoint: dict[str, Any] | None,
               on_bc_epoch: Callable[[dict[str, Any]], None] | None = None
-              ) -> tuple[Agent, int]:
+              ) -> tuple[Agent, int, float]:
     envs = make_vec_env(cfg.env, cfg.n_envs, cfg.seed, cfg.env_workers)
     agent = Agent.for_spaces(envs.single_observation_space, envs.single_action_space,
                              shared=cfg.shared_trunk, encoder=cfg.encoder,
@@ -316,7 +335,7 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
 
     loop.run(log)
     envs.close()
-    return agent, loop.env_steps
+    return agent, loop.env_steps, loop.wall_time
 
 
 def _pretrain_row(rec: dict[str, float]) -> dict[str, Any]:

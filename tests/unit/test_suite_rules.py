@@ -45,3 +45,7 @@ def test_select_runs_keeps_named_methods_and_refuses_unknown_ones() -> None:
     assert len(select_runs(suite, ["Hopper-v5"], None).runs) == 18
     with pytest.raises(UserError, match="has no method gial"):
         select_runs(suite, None, ["gial"])
+    seed0 = select_runs(suite, ["Hopper-v5"], ["bc-gail", "gail"], [0])
+    assert [r.key for r in seed0.runs] == ["Hopper-v5/gail/seed0", "Hopper-v5/bc-gail/seed0"]
+    with pytest.raises(UserError, match="has no seed 7; choose from 0, 1, 2"):
+        select_runs(suite, None, None, [7])
