@@ -239,6 +239,11 @@ def reach_level(r: RunResult, level: float, window: int) -> int | None:
     return steps_to_reach(r.steps, smooth(r.curve, window, r.episodes), level)
 
 
+# The expert-normalised level below which "reaching the reference's final score" is
+# flagged as only leaving the random policy.
+NEAR_RANDOM = 0.1
+
+
 def gail_reference_section(results: list[RunResult], tasks: list[str], methods: list[str],
                            window: int, reference: str = "gail") -> list[str]:
     """Per task, the env steps each method's training curve needs to reach the reference
@@ -280,6 +285,20 @@ def gail_reference_section(results: list[RunResult], tasks: list[str], methods: 
             ratio = f", {ref / steps:.1f}x" if ref is not None and steps > 0 else ""
             cells.append(f"{steps:,} ({hit}/{n}){ratio}")
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    # A level next to the random policy's is reached by leaving it at all, which says
+    # nothing about the paper's claim: say so under the table rather than let a ratio
+    # stand for sample efficiency.
+    near_random = []
+    for task in shown:
+        ref = _runs(results, task, reference)[0]
+        score = float(ref.normalise(levels[task]))
+        if math.isfinite(score) and score < NEAR_RANDOM:
+            near_random.append(f"{task} ({_fmt(score, 2)})")
+    if near_random:
+        lines += ["", f"Not a test of sample efficiency where {reference}'s final score is "
+                  f"within {NEAR_RANDOM:.0%} of the random policy's (expert-normalised: "
+                  f"{', '.join(near_random)}): there the steps measure only how soon a "
+                  "method leaves the random policy's level."]
     return lines + [""]
 
 

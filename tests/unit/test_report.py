@@ -210,3 +210,9 @@ def test_steps_to_reach_gails_final_score_and_the_ratio() -> None:
     assert rows["bc-gail"] == "| bc-gail | 300 (1/1), 3.0x |"
     assert rows["slow"] == "| slow | never (0/1) |"
     assert gail_reference_section(results, ["T"], ["bc-gail"], 1, reference="red") == []
+    assert not any("Not a test" in line for line in lines)  # level 0.8 of the expert
+    # A reference whose final score is next to the random policy's is flagged.
+    weak = [run("gail", 0, [0.0] * 10, 0.5), run("bc-gail", 0, fast, 9.0)]
+    flagged = gail_reference_section(weak, ["T"], ["gail", "bc-gail"], window=1)
+    assert any(line.startswith("Not a test of sample efficiency") and "T (0.05)" in line
+               for line in flagged)
