@@ -6,7 +6,7 @@ freeze all count iterations from 0, and nothing else depends on the budget. So t
 run need not start again from step 0: it goes on from the shorter one's last checkpoint,
 like a run resumed after an interruption (its envs restart from fresh episodes, the
 learning state is exact). That is how ``carracing`` builds on ``carracing-lite`` and
-``mujoco`` on ``mujoco-lite``.
+``paper-mujoco`` on ``mujoco-lite``.
 
 A supervised BC run takes no env steps: a longer budget leaves it unchanged, so it is
 copied whole, evaluation included.
