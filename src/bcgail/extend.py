@@ -27,7 +27,7 @@ from bcgail.atomic import write_json_atomic
 from bcgail.checkpoint import CHECKPOINT, load_checkpoint
 from bcgail.config import TrainConfig
 from bcgail.errors import UserError
-from bcgail.overrides import PROVENANCE_KEY, provenance
+from bcgail.overrides import PROVENANCE_KEY, provenance, read_config_file
 
 # What may differ between a run and the run it continues.
 BUDGET_KEYS = ("steps", "lr_horizon")
@@ -65,25 +65,12 @@ def differences(saved: dict[str, Any], config: TrainConfig) -> list[str]:
     return problems
 
 
-def read_config(run: Path) -> dict[str, Any]:
-    """A run directory's ``config.json``; :class:`UserError` if it has none or it is bad."""
-    path = run / "config.json"
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise UserError(f"--continue-from {run}: cannot read {path} ({exc}); pass the "
-                        "directory of a finished run") from None
-    if not isinstance(data, dict):
-        raise UserError(f"--continue-from {run}: {path} holds no run config")
-    return data
-
-
-def check_source(src: Path, config: TrainConfig) -> dict[str, Any]:
-    """Refuse a source that is not a finished, compatible run; return its config. Reads only."""
+def check_source(src: Path, config: TrainConfig) -> None:
+    """Refuse a source that is not a finished, compatible run. Reads only."""
     if not (src / "final.json").is_file():
         raise UserError(f"--continue-from {src} holds no finished run (no final.json); finish "
                         "it with its own command first")
-    saved = read_config(src)
+    saved = read_config_file(src, "--continue-from")
     problems = differences(saved, config)
     if problems:
         raise UserError(f"--continue-from {src} cannot be continued by this run; it differs "
@@ -93,21 +80,20 @@ def check_source(src: Path, config: TrainConfig) -> dict[str, Any]:
             raise UserError(f"--continue-from {src} has no {CHECKPOINT} to go on from; "
                             "rerun it from scratch")
         load_checkpoint(src / CHECKPOINT)  # a damaged one is refused before anything is written
-    return saved
 
 
 def continue_into(src: Path, out: Path, config: TrainConfig) -> bool:
-    """Seed the new, empty run directory ``out`` (locked by the caller) from ``src``.
+    """Seed the new, empty run directory ``out`` (locked by the caller) from ``src``,
+    which :func:`check_source` has accepted (:func:`bcgail.training.prepare` does).
 
     Returns True when the run is complete already (a supervised run, copied whole), False
     when it is to be resumed from the copied checkpoint.
     """
-    saved = check_source(src, config)
     supervised = method_for(config.algo).supervised
     # config.json first: a copy cut short then resumes from no checkpoint, which starts
     # the longer run from step 0 (dropping the copied rows), never a mixed directory.
     origin = {"run": str(src), "env_steps": _env_steps(src),
-              "provenance": saved.get(PROVENANCE_KEY)}
+              "provenance": _recorded(src, PROVENANCE_KEY)}
     write_json_atomic(out / "config.json",
                       {**config.to_dict(),
                        PROVENANCE_KEY: {**provenance(), "continued_from": origin}})
@@ -125,11 +111,16 @@ def continue_into(src: Path, out: Path, config: TrainConfig) -> bool:
 
 def _env_steps(run: Path) -> int | None:
     """The env steps a finished run trained for, from its ``final.json``."""
+    value = _recorded(run, "env_steps", "final.json")
+    return int(value) if value is not None else None
+
+
+def _recorded(run: Path, key: str, name: str = "config.json") -> Any:
+    """``key`` of a run's JSON file ``name``; None when the file or the key is missing."""
     try:
-        value = json.loads((run / "final.json").read_text()).get("env_steps")
+        return json.loads((run / name).read_text()).get(key)
     except (OSError, json.JSONDecodeError, AttributeError):
         return None
-    return int(value) if value is not None else None
 
 
 def suite_counterpart(root: Path, key: str, config: TrainConfig

@@ -121,29 +121,30 @@ def settable_fields() -> list[str]:
     return out
 
 
-def read_config_file(path: str | Path) -> dict[str, Any]:
+def read_config_file(path: str | Path, flag: str = "--config") -> dict[str, Any]:
     """The settings of a saved ``config.json`` (provenance dropped), checked against the
-    fields of :class:`TrainConfig`; :class:`UserError` for a file that is not one."""
+    fields of :class:`TrainConfig`; :class:`UserError` for a file that is not one, its
+    message led by ``flag``, the option that named the file."""
     path = Path(path)
     if path.is_dir():
         path = path / "config.json"  # a run directory: its config
     try:
         data = json.loads(path.read_text())
     except OSError as exc:
-        raise UserError(f"--config: cannot read {path} ({exc.strerror}); pass the "
+        raise UserError(f"{flag}: cannot read {path} ({exc.strerror}); pass the "
                         "config.json of a run (or the run directory)") from None
     except json.JSONDecodeError as exc:
-        raise UserError(f"--config: {path} is not JSON ({exc.msg} at line {exc.lineno}); "
+        raise UserError(f"{flag}: {path} is not JSON ({exc.msg} at line {exc.lineno}); "
                         "pass the config.json of a run") from None
     if not isinstance(data, dict):
-        raise UserError(f"--config: {path} holds no settings object; pass a run's config.json")
+        raise UserError(f"{flag}: {path} holds no settings object; pass a run's config.json")
     data.pop(PROVENANCE_KEY, None)
     names = {f.name for f in dataclasses.fields(TrainConfig)}
     for key in data:
         if key not in names:
             near = closest(key, names)
             hint = f" (did you mean {near!r}?)" if near else ""
-            raise UserError(f"--config: {path} has unknown setting {key!r}{hint}; remove it, "
+            raise UserError(f"{flag}: {path} has unknown setting {key!r}{hint}; remove it, "
                             "or use the bcgail version that wrote the file")
     return data
 
