@@ -59,27 +59,35 @@ KEYDOOR_DEMOS = {8: 200, 10: 350, 12: 500}
 def env_defaults(env_id: str) -> dict[str, Any]:
     """The settings in which ``env_id`` departs from the MuJoCo defaults (none for MuJoCo).
 
-    The Key-Door grid world (method.md section 5) uses REINFORCE on a sparse reward with
-    a Wasserstein critic added to it, and here a small convolution over the one-hot grid
-    re-centred on the agent, for the policy, the value and the critic (``encoder="ego"``,
-    see :mod:`bcgail.nets.grid`; BC from 180 8x8 demonstrations succeeds in 0.89 of new
+    The Key-Door grid world (method.md section 5) adds an imitation reward to its sparse
+    env reward, and here reads the one-hot grid re-centred on the agent with a small
+    convolution, for the policy, the value and the critic (``encoder="ego"``, see
+    :mod:`bcgail.nets.grid`; BC from 180 8x8 demonstrations succeeds in 0.89 of new
     episodes with it, 0.25 with the plain grid's ``"conv"``). The paper gives no learner
-    settings for it; these were chosen in short runs on the 8x8 grid: 64 batched envs x
-    32 steps per iteration, one gradient pass in 16 minibatches (so that the BC term gets
-    enough steps), lr 1e-3, entropy bonus 0.01, no reward normalisation (the env reward
-    keeps its meaning next to the critic's), critic 64-64 with one epoch of 256-pair
-    minibatches per iteration and no warm-up, imitation weight 0.1, alpha's half-life
-    200k env steps (10 iterations of 2k steps would end the BC term within 50k steps),
-    1M steps, and the paper's number of expert trajectories for the size.
+    settings for it. These are the ones under which GAIL learns the reference 8x8 grid
+    (``KeyDoorRef-8x8-v0``, random layouts): each method's own learner (PPO, GAE 0.95,
+    gamma 0.99; REINFORCE for ``reinforce``), 64 batched envs x 32 steps per iteration,
+    4 epochs of 4 minibatches, lr 1e-3, entropy bonus 0.01, no reward normalisation
+    (the env reward keeps its meaning next to the critic's), and GAIL's discriminator
+    with one output per action (``disc_action_input="head"``) and the reward
+    ``r_env + log D(s, a)`` (``critic="logd"``: a charge for each step unlike the
+    expert's, which reaching the goal stops), 64-64, one epoch of 256-pair minibatches
+    per iteration, no warm-up. Under the REINFORCE learner with the paper's Wasserstein
+    critic, or PPO with a critic that reads the action as one more input, GAIL stayed
+    at the random policy's success for 0.5-12M steps (README, "Grid-world results").
+    Alpha's half-life is 200k env steps (10 iterations of 2k steps would end the BC
+    term within 50k steps); 1M steps; the paper's number of expert trajectories for the
+    size.
     """
     from bcgail.envs.keydoor import keydoor_size
 
     size = keydoor_size(env_id)
     if size is None:
         return dict(CARRACING_DEFAULTS) if env_id == "CarRacingFast-v0" else {}
-    return {"learner": "reinforce", "n_envs": 64, "n_steps": 32, "epochs": 1,
-            "minibatches": 16, "lr": 1e-3, "entropy_coef": 0.01, "normalize_reward": False,
-            "critic": "wasserstein", "imitation_coef": 0.1, "disc_hidden": 64,
+    return {"n_envs": 64, "n_steps": 32, "epochs": 4,
+            "minibatches": 4, "lr": 1e-3, "entropy_coef": 0.01, "normalize_reward": False,
+            "critic": "logd", "imitation_coef": 1.0, "disc_action_input": "head",
+            "disc_hidden": 64,
             "disc_batch": 256, "disc_warmup_iterations": 0, "disc_epochs": 1,
             "half_life": None, "half_life_steps": 200_000,
             "encoder": "ego", "n_demos": KEYDOOR_DEMOS.get(size, 200), "steps": 1_000_000}

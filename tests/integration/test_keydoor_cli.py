@@ -27,9 +27,12 @@ def test_astar_demos_then_each_grid_method(tmp_path: Path) -> None:
                       "--n-demos", "12", "--steps", "512", "--out", str(out), *GRID_TINY, *extra)
         assert proc.returncode == 0, proc.stderr
         config = json.loads((out / "config.json").read_text())
-        # The grid's defaults: REINFORCE, a Wasserstein critic added to the env reward.
-        assert config["learner"] == "reinforce" and config["normalize_reward"] is False
-        assert config["critic"] == "wasserstein" and config["epochs"] == 1
+        # The grid's defaults: each method's learner (REINFORCE for the RL baseline, PPO
+        # for the rest), GAIL's log D with one output per action added to the env reward.
+        learner = "reinforce" if algo == "reinforce" else "ppo"
+        assert config["learner"] == learner and config["normalize_reward"] is False
+        assert config["critic"] == "logd" and config["disc_action_input"] == "head"
+        assert config["epochs"] == (1 if algo == "reinforce" else 4)
         assert config["encoder"] == "ego"
         final = json.loads((out / "final.json").read_text())
         # An episode's return is its success, 0 or 1: the mean is the success rate.

@@ -48,7 +48,7 @@ def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_wheel_holds_the_shipped_data(wheel: Path) -> None:
     names = set(zipfile.ZipFile(wheel).namelist())
-    for env_id in ("Hopper-v5", "Walker2d-v5", "KeyDoor-8x8-v0"):
+    for env_id in ("Hopper-v5", "Walker2d-v5", "KeyDoor-8x8-v0", "KeyDoorRef-12x12-v0"):
         assert f"bcgail/assets/{env_id}/demos.npz" in names
     assert "bcgail/assets/Hopper-v5/expert/policy.pt" in names
     assert "bcgail/assets/Hopper-v5/expert/config.json" in names

@@ -17,7 +17,7 @@ from bcgail.learners.policy_gradient import make_policy_gradient
 from bcgail.nets.agent import Agent
 from bcgail.nets.grid import PairedGridConv
 from bcgail.rewards.base import Pairs
-from bcgail.rewards.gail import DiscriminatorConfig
+from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
 from bcgail.rewards.wasserstein import WassersteinCritic
 
 
@@ -35,10 +35,15 @@ def test_hsp_preset_sits_between_env_defaults_and_flags() -> None:
     assert config.batch_size == 8192 and config.minibatches == 1 and config.epochs == 1
     assert config.entropy_coef == 0.0 and config.value_coef == 0.1
     assert config.normalize_advantages is False and config.gae_lambda == 1.0
-    assert config.critic == "wasserstein"  # the env's defaults stay under the preset
+    assert config.critic == "logd"  # the env's defaults stay under the preset
+    assert config.learner == "reinforce"  # the preset's learner over the method's PPO
     plain, _ = resolve(TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail"))
     assert (plain.optimizer, plain.lr_schedule, plain.gamma) == ("adam", "linear", 0.99)
-    assert plain.gae_lambda == 1.0 and plain.batch_size == 2048
+    # Without the preset GAIL takes its own learner: PPO, GAE 0.95, 4 epochs x 4 minibatches.
+    assert plain.learner == "ppo" and plain.gae_lambda == 0.95 and plain.batch_size == 2048
+    assert (plain.epochs, plain.minibatches) == (4, 4)
+    baseline, _ = resolve(TrainConfig.for_env("KeyDoor-8x8-v0", algo="reinforce"))
+    assert baseline.learner == "reinforce" and baseline.epochs == 1 and baseline.gae_lambda == 1.0
     assert set(PRESETS) == {"hsp"}
     with pytest.raises(UserError, match="unknown preset 'x'"):
         TrainConfig.for_env("KeyDoor-8x8-v0", preset="x")
@@ -148,12 +153,15 @@ def test_critic_reward_reuses_its_values_and_warms_up() -> None:
 def test_disc_encoder_picks_the_critics_own_encoder() -> None:
     from bcgail.algos.registry import method_for
     from bcgail.nets.grid import GridPairNet
+    from bcgail.rewards.log_d import LogDReward
     from bcgail.training import make_reward_model
 
     env = KeyDoorVectorEnv(1, 8)
     spaces = env.single_observation_space, env.single_action_space
     for disc_encoder, conv in ((None, True), ("conv", True), ("mlp", False), ("ego", True)):
-        config = TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail", disc_encoder=disc_encoder)
+        # The paper's critic, reading the action as one more input.
+        config = TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail", disc_encoder=disc_encoder,
+                                     critic="wasserstein", disc_action_input="concat")
         critic = make_reward_model(config, method_for("gail"), *spaces,
                                    torch.Generator().manual_seed(0))
         assert isinstance(critic, WassersteinCritic)
@@ -164,6 +172,10 @@ def test_disc_encoder_picks_the_critics_own_encoder() -> None:
             # 8x8 grid, with one more id for "outside"
             ego = disc_encoder in (None, "ego")
             assert critic.net.state_dim == (15 * 15 * 10 if ego else 64 * 9)
+    # The grid's default: GAIL's discriminator with the log D reward, one output per action.
+    default = make_reward_model(TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail"),
+                                method_for("gail"), *spaces, torch.Generator().manual_seed(0))
+    assert isinstance(default, LogDReward) and default.net.action_head
     with pytest.raises(UserError, match="disc_encoder must be one of"):
         TrainConfig.for_env("KeyDoor-8x8-v0", disc_encoder="cnn").validate()
 
@@ -176,7 +188,8 @@ def test_bc_pretrain_gail_warms_its_critic_up_on_the_bc_policys_rollout(tmp_path
 
     events: list[tuple] = []
     fit_bc, collect = training._fit_bc, RolloutCollector.collect
-    critic_update, learner_update = WassersteinCritic.update, MinibatchLearner.update
+    # The grid's default critic (log D) trains with GAIL's discriminator's update.
+    critic_update, learner_update = GAILDiscriminator.update, MinibatchLearner.update
 
     def params(net: torch.nn.Module) -> list[torch.Tensor]:
         return [p.detach().clone() for p in net.parameters()]
@@ -199,7 +212,7 @@ def test_bc_pretrain_gail_warms_its_critic_up_on_the_bc_policys_rollout(tmp_path
 
     monkeypatch.setattr(training, "_fit_bc", spy_fit_bc)
     monkeypatch.setattr(RolloutCollector, "collect", spy_collect)
-    monkeypatch.setattr(WassersteinCritic, "update", spy_critic)
+    monkeypatch.setattr(GAILDiscriminator, "update", spy_critic)
     monkeypatch.setattr(MinibatchLearner, "update", spy_learner)
     config = TrainConfig.for_env("KeyDoor-8x8-v0", algo="bc-pretrain-gail", steps=384,
                                  n_envs=8, n_steps=16, n_demos=20, bc_epochs=3,
@@ -342,11 +355,14 @@ def test_critic_action_negatives_rank_the_expert_action_in_its_own_state() -> No
         WassersteinCritic(36, 6, True, DiscriminatorConfig(), torch.Generator(),
                           obs_categories=9, grid=(6, 6), action_negatives=1.0)
     with pytest.raises(UserError, match="critic_action_negatives needs"):
-        TrainConfig.for_env("KeyDoor-8x8-v0", critic_action_negatives=1.0).validate()
+        TrainConfig.for_env("KeyDoor-8x8-v0", critic="wasserstein", disc_action_input="concat",
+                            critic_action_negatives=1.0).validate()
+    with pytest.raises(UserError, match="critic_action_negatives needs"):
+        TrainConfig.for_env("KeyDoor-8x8-v0", critic_action_negatives=1.0).validate()  # logd
     with pytest.raises(UserError, match="critic-action-negatives must be a non-negative"):
-        TrainConfig.for_env("KeyDoor-8x8-v0", disc_action_input="head",
+        TrainConfig.for_env("KeyDoor-8x8-v0", critic="wasserstein",
                             critic_action_negatives=-1.0).validate()
-    TrainConfig.for_env("KeyDoor-8x8-v0", disc_action_input="head",
+    TrainConfig.for_env("KeyDoor-8x8-v0", critic="wasserstein",
                         critic_action_negatives=0.5).validate()
 
 

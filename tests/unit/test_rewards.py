@@ -76,7 +76,7 @@ def test_frozen_discriminator_never_changes() -> None:
     before = flat_params(disc.net).clone()
     metrics = disc.update(pairs(256, 0), pairs(256, 1), iteration=0)
     assert torch.equal(flat_params(disc.net), before)
-    assert set(metrics) == {"disc_acc_expert", "disc_acc_policy"}
+    assert set(metrics) == {"disc_acc_expert", "disc_acc_policy", "critic_gap"}
     trained = GAILDiscriminator(2, 1, False, DiscriminatorConfig(warmup_epochs=3),
                                 torch.Generator())
     before = flat_params(trained.net).clone()
@@ -119,3 +119,7 @@ def test_discriminator_tells_expert_from_policy_pairs() -> None:
                              torch.Generator().manual_seed(0))
     metrics = disc.update(policy, expert, iteration=0)
     assert metrics["disc_acc_expert"] > 0.8 and metrics["disc_acc_policy"] > 0.8, metrics
+    # The gap is the mean logit on the expert's pairs minus that on the policy's, after
+    # the iteration's training: positive once the two are told apart.
+    gap = float(disc.logits(expert).mean() - disc.logits(policy).mean())
+    assert metrics["critic_gap"] == pytest.approx(gap, rel=1e-5) and gap > 1.0

@@ -65,6 +65,17 @@ def test_mujoco_lite_runs_are_prefixes_of_the_paper_runs() -> None:
         assert dataclasses.replace(lite[key], steps=config.steps, lr_horizon=None) == config
 
 
+def test_keydoor_lite_runs_are_prefixes_of_the_keydoor_runs() -> None:
+    full = {r.key: r.config for r in load_suite("keydoor").runs}
+    lite = {r.key: r.config for r in load_suite("keydoor-lite").runs}
+    assert full.keys() == lite.keys() and len(full) == 45
+    # The reference task, with its shipped demonstrations.
+    assert {c.env for c in full.values()} == {f"KeyDoorRef-{n}x{n}-v0" for n in (8, 10, 12)}
+    for key, config in full.items():
+        assert lite[key].steps == 400_000 and lite[key].lr_horizon == config.steps
+        assert dataclasses.replace(lite[key], steps=config.steps, lr_horizon=None) == config
+
+
 def test_controls_suite_holds_the_authors_behaviours() -> None:
     runs = load_suite("paper-mujoco-controls").runs
     assert {(r.task, r.method) for r in runs} == {

@@ -227,9 +227,14 @@ class GAILDiscriminator:
 
     @torch.no_grad()
     def summary(self, x_e: torch.Tensor, x_p: torch.Tensor) -> dict[str, float]:
-        """Metrics after this iteration's training, on all expert and policy inputs."""
-        return {"disc_acc_expert": float((self._net_all(x_e) > 0).float().mean()),
-                "disc_acc_policy": float((self._net_all(x_p) < 0).float().mean())}
+        """Metrics after this iteration's training, on all expert and policy inputs: the
+        share of each side classified right, and the gap between their mean logits (how
+        far apart the discriminator holds them; it says more than the accuracies once
+        both are near 1)."""
+        d_e, d_p = self._net_all(x_e), self._net_all(x_p)
+        return {"disc_acc_expert": float((d_e > 0).float().mean()),
+                "disc_acc_policy": float((d_p < 0).float().mean()),
+                "critic_gap": float(d_e.mean() - d_p.mean())}
 
     @torch.no_grad()
     def logits(self, pairs: Pairs) -> torch.Tensor:
