@@ -285,8 +285,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "whose signed reward is added to the env reward; logd: GAIL's "
                         "discriminator, its reward log D <= 0 added to the env reward; "
                         "potential: a state discriminator as a shaping potential, "
-                        "gamma log D(s') - log D(s) added to the env reward (bce; Key-Door: "
-                        "wasserstein)")
+                        "gamma log D(s') - log D(s) added to the env reward "
+                        "(bce{grid:critic})")
     g.add_argument("--imitation-coef", type=_float, default=None,
                    help=f"weight of the imitation reward added to the env reward (critics "
                         f"wasserstein, logd and potential) {_shown('imitation_coef')}")

@@ -120,7 +120,9 @@ def test_version_and_help_show_what_runs() -> None:
     assert proc.returncode == 0 and proc.stdout.startswith("bcgail 0.1.0 (git ")
     # argparse wraps at hyphens: join the lines and undo "Key-\\nDoor".
     text = " ".join(bcgail("train", "--help").stdout.split()).replace("Key- Door", "Key-Door")
-    assert "(critics wasserstein, logd and potential) (1.0; Key-Door: 0.1)" in text
+    # The grid's imitation weight is MuJoCo's (1.0), so no Key-Door value follows it.
+    assert "(critics wasserstein, logd and potential) (1.0)" in text
+    assert "(bce; Key-Door: logd)" in text
     assert "parallel envs (8; Key-Door: 64)" in text
     settings = bcgail("train", "--help-settings").stdout
     assert "  disc_lr (float; 0.001)" in settings.splitlines()
