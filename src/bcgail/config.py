@@ -263,6 +263,15 @@ class TrainConfig:
         """Plain values, for JSON."""
         return asdict(self)
 
+    def differences(self, saved: dict[str, Any]) -> list[str]:
+        """The settings in which ``saved`` (a run's recorded :meth:`to_dict`) differs from
+        this config, sorted. A setting added to bcgail after that run started is absent
+        from it: at its default it is what the run ran with (a new setting's default is
+        the earlier behaviour), so it does not count as a difference."""
+        wanted, defaults = self.to_dict(), TrainConfig().to_dict()
+        return sorted(k for k in set(saved) | set(wanted)
+                      if saved.get(k, defaults.get(k)) != wanted.get(k))
+
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         """Build from :meth:`to_dict` output, refusing unknown keys."""

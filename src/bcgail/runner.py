@@ -93,6 +93,23 @@ def config_file(out: Path, spec: RunSpec) -> Path:
     return out / ".suite" / f"{spec.key}.json"
 
 
+def check_saved_configs(states: list[RunState], out: Path) -> None:
+    """Refuse, with :class:`UserError`, an unfinished run whose config the suite has
+    changed since the runner wrote it under ``OUT/.suite/`` (rerunning it from scratch
+    would lose its work silently). Settings added to bcgail since then count only if the
+    suite sets them off their default (:meth:`TrainConfig.differences`), so a suite
+    started by an older bcgail resumes under a newer one."""
+    for st in states:
+        path = config_file(out, st.spec)
+        if st.status == DONE or not path.is_file():
+            continue
+        differ = st.spec.config.differences(json.loads(path.read_text()))
+        if differ:
+            raise UserError(f"{out}: the suite's config for {st.spec.key} differs from the "
+                            f"one it was started with ({', '.join(differ)}); restore the "
+                            "suite or pass a new --out")
+
+
 def _log_start(log: TextIO, suffix: str = "") -> None:
     """Mark the start of an attempt in a run's log (resumed runs have several)."""
     log.write(f"--- start {time.strftime('%Y-%m-%d %H:%M:%S')}{suffix}\n")
@@ -234,15 +251,7 @@ def _run_suite_locked(suite: Suite, out: Path, workers: int, backend: str,
                       address: str | None, stream: TextIO, poll: float,
                       continue_from: Path | None = None) -> list[RunState]:
     states = prepare_states(suite, out)
-    for st in states:
-        path = config_file(out, st.spec)
-        if path.is_file():
-            saved = json.loads(path.read_text())
-            if saved != st.spec.config.to_dict() and st.status != DONE:
-                # The suite changed under an unfinished run: restart it from scratch would
-                # lose work silently, so refuse and say which run.
-                raise UserError(f"{out}: the suite's config for {st.spec.key} differs from the "
-                                "one it was started with; restore the suite or pass a new --out")
+    check_saved_configs(states, out)
     if continue_from is not None:
         continued, fresh = plan_continuations(states, continue_from)
         stream.write(f"continuing {continued} runs from {continue_from}"

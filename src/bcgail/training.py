@@ -96,12 +96,9 @@ def check_out_dir(out: Path, config: TrainConfig) -> bool:
         # Where the run came from (version, commit) is not part of its config: a run
         # resumes under a newer commit too.
         saved.pop(PROVENANCE_KEY, None)
-        wanted = config.to_dict()
-        # A setting added to bcgail after the run started is absent from its config.json:
+        # A setting added to bcgail after the run started is absent from its config.json;
         # at its default it is what the run ran with, so the run still resumes.
-        defaults = TrainConfig().to_dict()
-        differ = sorted(k for k in set(saved) | set(wanted)
-                        if saved.get(k, defaults.get(k)) != wanted.get(k))
+        differ = config.differences(saved)
         if differ:
             raise UserError(f"--out {out} holds an unfinished run with a different config "
                             f"({', '.join(differ)}); repeat its flags to resume it, or pass a "
