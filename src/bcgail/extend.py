@@ -47,8 +47,7 @@ def differences(saved: dict[str, Any], config: TrainConfig) -> list[str]:
     wanted = config.to_dict()
     defaults = TrainConfig().to_dict()  # a setting newer than the saved run: its default
     problems = [f"{k} ({saved.get(k, defaults.get(k))!r} there, {wanted.get(k)!r} here)"
-                for k in sorted(set(saved) | set(wanted))
-                if k not in BUDGET_KEYS and saved.get(k, defaults.get(k)) != wanted.get(k)]
+                for k in config.differences(saved) if k not in BUDGET_KEYS]
     if problems:
         return problems
     if method_for(config.algo).supervised:
