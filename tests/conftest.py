@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,10 @@ import torch
 from bcgail.data.demonstrations import Demonstrations, save_demos
 from bcgail.experts.collect import record_demos
 from bcgail.nets.agent import Agent
+
+# Demos built from a recipe go to a fresh folder, never the user's ~/.cache/bcgail: a test
+# that needed the 20-lap CarRacing build (80 s) would then show up as slow in every run.
+os.environ["BCGAIL_CACHE"] = tempfile.mkdtemp(prefix="bcgail-test-cache-")
 
 
 def cartpole_controller(obs: np.ndarray) -> int:

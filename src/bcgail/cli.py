@@ -235,11 +235,13 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--random-episodes", type=_int, default=20,
                     help="episodes of a random policy for the score's lower anchor (%(default)s)")
     di = demos.add_parser("info", help="print what a demonstrations file holds")
-    di.add_argument("file", help="a .npz demonstrations file")
+    di.add_argument("file", help="a .npz demonstrations file, or an env id for the demos "
+                                 "shipped for it (built first if they ship as a recipe)")
     di.add_argument("--json", action="store_true", help="print JSON")
     dv = demos.add_parser("video", help="draw one episode of pixel or grid demos as a "
                                         "GIF or MP4 (what the agent sees)")
-    dv.add_argument("file", help="a .npz demonstrations file (CarRacingFast-v0 or Key-Door)")
+    dv.add_argument("file", help="a .npz demonstrations file (CarRacingFast-v0 or Key-Door), "
+                                 "or an env id for the demos shipped for it")
     dv.add_argument("--out", required=True, help="new .gif or .mp4 file")
     dv.add_argument("--episode", type=_int, default=0, help="which episode, from 0 (0)")
     dv.add_argument("--max-frames", type=_int, default=None,
@@ -660,10 +662,24 @@ def cmd_demos_import(args: argparse.Namespace) -> int:
     return 0
 
 
+def _demos_file(name: str) -> str:
+    """A demos command's FILE argument: the path itself, or, for an env id that is not a
+    path, the demonstrations shipped for that env (built from their recipe if need be)."""
+    from bcgail.shipped import shipped_demos, shipped_envs
+
+    if Path(name).exists() or name.endswith(".npz"):
+        return name  # a path: load_demos says what is wrong with it, if anything
+    if name in shipped_envs():
+        return str(shipped_demos(name))
+    raise UserError(f"{name} is neither a file nor an env with shipped demonstrations "
+                    f"({', '.join(shipped_envs())}); check the path")
+
+
 def cmd_demos_info(args: argparse.Namespace) -> int:
     """``bcgail demos info``."""
     from bcgail.data.demonstrations import load_demos
 
+    args.file = _demos_file(args.file)
     s = load_demos(args.file).summary()
     if args.json:
         print(json.dumps(s, indent=2))
@@ -704,6 +720,7 @@ def cmd_demos_video(args: argparse.Namespace) -> int:
         raise UserError(f"--max-frames must be positive, got {args.max_frames}")
     if args.fps is not None and not args.fps > 0:
         raise UserError(f"--fps must be positive, got {args.fps}")
+    args.file = _demos_file(args.file)
     demos = load_demos(args.file)
     n = len(demos.episode_lengths)
     if not 0 <= args.episode < n:

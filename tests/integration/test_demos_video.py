@@ -14,9 +14,13 @@ from tests.conftest import assert_clean_error, bcgail
 def test_carracing_demos_play_as_their_newest_frames(tmp_path: Path) -> None:
     import imageio.v3 as iio
 
-    from bcgail.data.demonstrations import load_demos
+    from bcgail.data.demonstrations import load_demos, save_demos
+    from tests.unit.test_carracing_demos import pixel_demos
 
-    demos_file = data_dir() / "CarRacingFast-v0" / "demos.npz"
+    # Random frames in two episodes, stored as the pixel env's demos are (one frame per
+    # transition, stacked on load); the shipped laps are built from a recipe on first use.
+    demos_file = tmp_path / "pixels.npz"
+    save_demos(pixel_demos(lengths=(4, 9)), demos_file)
     out = tmp_path / "expert.gif"
     proc = bcgail("demos", "video", str(demos_file), "--out", str(out), "--episode", "1",
                   "--max-frames", "6")

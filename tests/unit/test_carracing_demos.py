@@ -14,7 +14,6 @@ import bcgail.envs  # noqa: F401 - registers the ids
 from bcgail.data.demonstrations import (Demonstrations, check_fits_env, load_demos, save_demos,
                                         stack_frames)
 from bcgail.errors import UserError
-from bcgail.shipped import shipped_demos
 from tests.conftest import assert_clean_error, bcgail
 
 ID = "CarRacingFast-v0"
@@ -121,36 +120,8 @@ def test_train_refuses_other_carracing_demos_with_one_line(tmp_path: Path) -> No
     assert not (tmp_path / "run").exists()
 
 
-def test_shipped_demos_are_small_frame_stacked_expert_laps() -> None:
-    path = shipped_demos(ID)
-    assert path is not None and path.stat().st_size < 20e6
-    demos = load_demos(path)
-    assert demos.n_episodes == 20 and demos.metadata["frame_stack"] == 4
-    assert demos.observations.shape[1:] == (4, 96, 96)
-    assert demos.metadata["source"] == {"kind": "planner", "planner": "pursuit", "seed": 0}
-    assert demos.episode_returns.mean() == pytest.approx(901.8, abs=0.05)
-    check_fits_env(demos, ID, *env_spaces())
-
-
 def test_collect_refuses_pursuit_on_other_envs(tmp_path: Path) -> None:
     proc = bcgail("demos", "collect", "--planner", "pursuit", "--env", "CartPole-v1",
                   "--episodes", "1", "--out", str(tmp_path / "d.npz"))
     assert_clean_error(proc, "--planner pursuit drives CarRacingFast-v0")
     assert not (tmp_path / "d.npz").exists()
-
-
-def test_collect_pursuit_reproduces_the_shipped_episode(tmp_path: Path) -> None:
-    # Episode k of the shipped file is seed k's track: collecting seed 8 again gives the
-    # same frames, actions and return, so the file can be rebuilt by its one command.
-    out = tmp_path / "d.npz"
-    proc = bcgail("demos", "collect", "--planner", "pursuit", "--env", ID, "--episodes", "1",
-                  "--seed", "8", "--random-episodes", "1", "--out", str(out))
-    assert proc.returncode == 0, proc.stderr
-    with np.load(out) as npz, np.load(shipped_demos(ID)) as ref:  # stored frames
-        lengths = ref["episode_lengths"]
-        assert npz["episode_lengths"].tolist() == [lengths[8]] == [725]
-        rows = slice(int(lengths[:8].sum()), int(lengths[:9].sum()))
-        assert np.array_equal(npz["observations"], ref["observations"][rows])
-        assert np.array_equal(npz["actions"], ref["actions"][rows])
-        assert npz["episode_returns"][0] == ref["episode_returns"][8] == pytest.approx(
-            927.5, abs=0.05)

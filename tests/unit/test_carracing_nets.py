@@ -127,9 +127,16 @@ def test_bc_term_keeps_expert_pixels_uint8() -> None:
 
 
 def test_short_bc_gail_run_on_pixels(tmp_path: Path) -> None:
+    from bcgail.data.demonstrations import save_demos
+    from tests.unit.test_carracing_demos import pixel_demos
+
+    # Random frames stand in for the expert's laps (built from their recipe, 80 s): this
+    # checks the run's mechanics, not what it learns.
+    save_demos(pixel_demos(lengths=(40, 60)), tmp_path / "pixels.npz")
     out = tmp_path / "run"
     proc = bcgail("train", "--algo", "bc-gail", "--env", ID, "--steps", "128", "--n-envs",
                   "2", "--n-steps", "32", "--n-demos", "2", "--eval-episodes", "1",
+                  "--demos", str(tmp_path / "pixels.npz"),
                   "--no-tensorboard", "--quiet", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     config = json.loads((out / "config.json").read_text())

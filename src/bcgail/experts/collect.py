@@ -52,6 +52,26 @@ def record_demos(env_id: str, act: Callable[[np.ndarray], Any] | None, episodes:
     """
     if episodes < 1 or random_episodes < 1:
         raise UserError("--episodes and --random-episodes must be positive")
+    demos = record_episodes(env_id, act, episodes, seed, source, bind)
+    rand = random_returns(env_id, random_episodes)
+    meta = {**demos.metadata,
+            "random_return": {"mean": rand.mean, "std": rand.std, "episodes": random_episodes}}
+    # The untrained policy of pixel envs is the (small) CNN agent's.
+    gauss = gaussian_random_returns(env_id, random_episodes)
+    meta["random_gaussian_return"] = {"mean": gauss.mean, "std": gauss.std,
+                                      "episodes": random_episodes}
+    return dataclasses.replace(demos, metadata=meta)
+
+
+def record_episodes(env_id: str, act: Callable[[np.ndarray], Any] | None, episodes: int,
+                    seed: int, source: dict[str, Any],
+                    bind: Callable[[gym.Env], Callable[[np.ndarray], Any]] | None = None
+                    ) -> Demonstrations:
+    """The expert's episodes alone, as :func:`record_demos` records them, without the random
+    anchors (whose episodes take about as long again on a pixel env); episode ``k`` resets
+    with seed ``seed + k``."""
+    if episodes < 1:
+        raise UserError("--episodes must be positive")
     env = make_env(env_id)
     if bind is not None:
         act = bind(env)
@@ -79,12 +99,6 @@ def record_demos(env_id: str, act: Callable[[np.ndarray], Any] | None, episodes:
     if stack:
         meta["frame_stack"] = int(stack)
     env.close()
-    rand = random_returns(env_id, random_episodes)
-    meta["random_return"] = {"mean": rand.mean, "std": rand.std, "episodes": random_episodes}
-    # The untrained policy of pixel envs is the (small) CNN agent's.
-    gauss = gaussian_random_returns(env_id, random_episodes)
-    meta["random_gaussian_return"] = {"mean": gauss.mean, "std": gauss.std,
-                                      "episodes": random_episodes}
     actions = np.asarray(act_rows, dtype=np.int64 if discrete else np.float32)
     lengths = np.asarray(result.lengths, np.int64)
     observations = (stack_frames(np.stack(obs_rows), lengths, stack) if stack

@@ -1,0 +1,185 @@
+"""Demonstrations shipped as a recipe: rebuilt on first use, checked, then cached.
+
+CarRacingFast-v0's 20 expert laps are 17,743 grey 96x96 frames, 18 MB even compressed:
+too big to keep in the repository. Their expert is a deterministic script and each
+episode's track comes from its seed, so what ships instead is ``<env id>/demos.recipe.json``
+in the data folder: the file's metadata (anchors included), and each episode's length,
+return and SHA-256 of its frames and actions. The first run that needs the demos plays the
+expert again (about a minute on two cores), compares every episode with the recipe, and
+keeps the file in bcgail's cache folder (:func:`bcgail.shipped.cache_dir`); later runs read
+it from there. A rebuild that differs (another Box2D build may integrate differently) is
+refused with the episode that differs, and nothing is kept: training on other
+demonstrations under the shipped name would make results silently incomparable.
+
+The random anchors are taken from the recipe, not measured again: they are the numbers
+the original file recorded, and rebuilding them would double the time for nothing that
+the demonstrations depend on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bcgail.data.demonstrations import FORMAT, VERSION, Demonstrations, newest_frames, save_demos
+from bcgail.errors import UserError
+
+RECIPE_FORMAT = "bcgail.demos-recipe"
+RECIPE_VERSION = 1
+RECIPE_NAME = "demos.recipe.json"
+# Metadata a rebuild does not measure again (see the module docstring).
+ANCHORS = ("random_return", "random_gaussian_return")
+
+
+def episode_digests(demos: Demonstrations) -> list[str]:
+    """SHA-256 of each episode's stored observations (the newest frame of each stack, for
+    frame-stacked demos) followed by its actions."""
+    stored = (newest_frames(demos) if demos.metadata.get("frame_stack") is not None
+              else demos.observations)
+    digests, start = [], 0
+    for n in demos.episode_lengths.tolist():
+        h = hashlib.sha256()
+        h.update(np.ascontiguousarray(stored[start:start + n]).tobytes())
+        h.update(np.ascontiguousarray(demos.actions[start:start + n]).tobytes())
+        digests.append(h.hexdigest())
+        start += n
+    return digests
+
+
+def make_recipe(demos: Demonstrations) -> dict[str, Any]:
+    """The recipe of ``demos``: enough to rebuild and check them (a planner's demos only)."""
+    source = demos.metadata.get("source", {})
+    if source.get("kind") != "planner" or source.get("planner") not in PLANNERS:
+        raise UserError(f"only demos of a planner ({', '.join(PLANNERS)}) can be rebuilt "
+                        f"from a recipe, not {source}")
+    meta = {k: v for k, v in demos.metadata.items() if k not in ("format", "version")}
+    episodes = [{"length": n, "return": r, "terminated": t, "sha256": d}
+                for n, r, t, d in zip(demos.episode_lengths.tolist(),
+                                      demos.episode_returns.tolist(),
+                                      demos.episode_terminated.tolist(), episode_digests(demos))]
+    return {"format": RECIPE_FORMAT, "version": RECIPE_VERSION, "metadata": meta,
+            "episodes": episodes}
+
+
+def read_recipe(path: Path) -> dict[str, Any]:
+    """A recipe file's contents; :class:`UserError` when it is not one."""
+    try:
+        recipe = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise UserError(f"cannot read the demonstrations recipe {path} ({exc}); restore it "
+                        "from the bcgail package") from None
+    ok = (isinstance(recipe, dict) and recipe.get("format") == RECIPE_FORMAT
+          and recipe.get("version") == RECIPE_VERSION
+          and isinstance(recipe.get("metadata"), dict) and isinstance(recipe.get("episodes"), list)
+          and len(recipe["episodes"]) > 0)
+    if not ok:
+        raise UserError(f"{path} is not a version-{RECIPE_VERSION} demonstrations recipe; "
+                        "restore it from the bcgail package")
+    return recipe
+
+
+def build(recipe: dict[str, Any]) -> Demonstrations:
+    """Play the recipe's planner on its seeds and return the demos, checked against the
+    recipe episode by episode; :class:`UserError` (naming the first difference) if they
+    differ."""
+    meta = recipe["metadata"]
+    env_id, source = meta["env_id"], meta["source"]
+    planner = PLANNERS.get(source.get("planner", ""))
+    if source.get("kind") != "planner" or planner is None:
+        raise UserError(f"the {env_id} recipe names no planner bcgail has ({source}); restore "
+                        "the recipe from the bcgail package")
+    demos = planner(env_id, len(recipe["episodes"]), int(source["seed"]))
+    problem = _difference(demos, recipe)
+    if problem:
+        raise UserError(f"the {env_id} demonstrations rebuilt here differ from the shipped "
+                        f"recipe ({problem}), so they are not kept; record your own with "
+                        f"`bcgail demos collect --planner {source['planner']} --env {env_id} "
+                        f"--out FILE` and pass --demos FILE")
+    anchors = {k: meta[k] for k in ANCHORS if k in meta}
+    return Demonstrations(demos.observations, demos.actions, demos.episode_lengths,
+                          demos.episode_returns, demos.episode_terminated,
+                          {**demos.metadata, **anchors})
+
+
+def built_demos(recipe_path: Path, cache: Path) -> Path:
+    """The demos file of the recipe at ``recipe_path``, kept at ``cache``: built there first
+    if it is missing or does not match the recipe (a build of an older recipe)."""
+    recipe = read_recipe(recipe_path)
+    if cache.is_file() and _cached_matches(cache, recipe):
+        return cache
+    env_id, n = recipe["metadata"]["env_id"], len(recipe["episodes"])
+    planner = recipe["metadata"]["source"].get("planner")
+    print(f"building the shipped {env_id} demonstrations from {recipe_path.name}: {n} "
+          f"episodes of the {planner} expert (about a minute; once, then kept in {cache})",
+          flush=True)
+    demos = build(recipe)
+    # Two runs starting together may both build; each writes the same bytes atomically.
+    try:
+        save_demos(demos, cache)
+    except OSError as exc:  # UserError (a full disk) passes through as it is
+        raise UserError(f"cannot keep the built {env_id} demonstrations at {cache} ({exc}); "
+                        f"set BCGAIL_CACHE to a writable folder") from None
+    print(f"built and checked {n} episodes ({int(demos.episode_lengths.sum()):,} "
+          f"transitions): {cache}", flush=True)
+    return cache
+
+
+def _difference(demos: Demonstrations, recipe: dict[str, Any]) -> str | None:
+    """The first way ``demos`` differ from ``recipe``, in words, or None."""
+    want = recipe["episodes"]
+    if demos.n_episodes != len(want):
+        return f"{demos.n_episodes} episodes, the recipe has {len(want)}"
+    digests = episode_digests(demos)
+    for k, ep in enumerate(want):
+        length, ret = int(demos.episode_lengths[k]), float(demos.episode_returns[k])
+        if length != ep["length"] or ret != ep["return"]:
+            return (f"episode {k}: {length} steps, return {ret:.4f}; recorded {ep['length']} "
+                    f"steps, {ep['return']:.4f}")
+        if bool(demos.episode_terminated[k]) != ep["terminated"] or digests[k] != ep["sha256"]:
+            return f"episode {k}: other frames or actions than recorded"
+    meta = {k: v for k, v in recipe["metadata"].items() if k not in ANCHORS}
+    for key in sorted(set(meta) | set(demos.metadata)):
+        if demos.metadata.get(key) != meta.get(key):
+            return f"metadata {key}: {demos.metadata.get(key)!r}, recorded {meta.get(key)!r}"
+    return None
+
+
+def _cached_matches(path: Path, recipe: dict[str, Any]) -> bool:
+    """Whether the cached file is this recipe's build: the same metadata, lengths and
+    returns (read without loading the frames)."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            lengths = npz["episode_lengths"].tolist()
+            returns = npz["episode_returns"].tolist()
+            meta = json.loads(str(npz["metadata"]))
+    except Exception:  # noqa: BLE001 - a damaged cache is rebuilt, whatever the damage
+        return False
+    want = recipe["episodes"]
+    return (meta == {"format": FORMAT, "version": VERSION, **recipe["metadata"]}
+            and lengths == [ep["length"] for ep in want]
+            and returns == [ep["return"] for ep in want])
+
+
+def _pursuit(env_id: str, episodes: int, seed: int) -> Demonstrations:
+    from bcgail.experts.collect import record_episodes
+    from bcgail.experts.pursuit import pursuit_actor
+
+    return record_episodes(env_id, None, episodes, seed,
+                           {"kind": "planner", "planner": "pursuit"}, bind=pursuit_actor)
+
+
+def _astar(env_id: str, episodes: int, seed: int) -> Demonstrations:
+    from bcgail.experts.astar import AStarExpert
+    from bcgail.experts.collect import record_episodes
+
+    return record_episodes(env_id, AStarExpert.for_env(env_id), episodes, seed,
+                           {"kind": "planner", "planner": "astar"})
+
+
+# The deterministic experts a recipe can name, as `bcgail demos collect --planner` does.
+PLANNERS = {"pursuit": _pursuit, "astar": _astar}
+
