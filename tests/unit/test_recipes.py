@@ -3,6 +3,7 @@ against the recipe episode by episode, cached, and refused when a rebuild differ
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -133,9 +134,7 @@ def test_a_recipe_of_astar_demos_rebuilds_them(tmp_path: Path, monkeypatch) -> N
 
     shipped = load_demos(ASSETS / "KeyDoorRef-8x8-v0" / "demos.npz").first(5)
     meta = {**shipped.metadata, "expert_return": {"mean": 1.0, "std": 0.0, "episodes": 5}}
-    recipe = make_recipe(type(shipped)(shipped.observations, shipped.actions,
-                                       shipped.episode_lengths, shipped.episode_returns,
-                                       shipped.episode_terminated, meta))
+    recipe = make_recipe(dataclasses.replace(shipped, metadata=meta))
     (tmp_path / "KeyDoorRef-8x8-v0").mkdir()
     (tmp_path / "KeyDoorRef-8x8-v0" / RECIPE_NAME).write_text(json.dumps(recipe))
     monkeypatch.setenv("BCGAIL_DATA", str(tmp_path))

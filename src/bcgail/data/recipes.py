@@ -18,6 +18,7 @@ the demonstrations depend on.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -25,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from bcgail.data.demonstrations import FORMAT, VERSION, Demonstrations, newest_frames, save_demos
+from bcgail.data.demonstrations import FORMAT, VERSION, Demonstrations, save_demos
 from bcgail.errors import UserError
 
 RECIPE_FORMAT = "bcgail.demos-recipe"
@@ -38,7 +39,9 @@ ANCHORS = ("random_return", "random_gaussian_return")
 def episode_digests(demos: Demonstrations) -> list[str]:
     """SHA-256 of each episode's stored observations (the newest frame of each stack, for
     frame-stacked demos) followed by its actions."""
-    stored = (newest_frames(demos) if demos.metadata.get("frame_stack") is not None
+    # The newest frame of each stack is what a file stores; the stacks themselves are
+    # checked where they are saved (save_demos), not again here.
+    stored = (demos.observations[:, -1] if demos.metadata.get("frame_stack") is not None
               else demos.observations)
     digests, start = [], 0
     for n in demos.episode_lengths.tolist():
@@ -100,9 +103,7 @@ def build(recipe: dict[str, Any]) -> Demonstrations:
                         f"`bcgail demos collect --planner {source['planner']} --env {env_id} "
                         f"--out FILE` and pass --demos FILE")
     anchors = {k: meta[k] for k in ANCHORS if k in meta}
-    return Demonstrations(demos.observations, demos.actions, demos.episode_lengths,
-                          demos.episode_returns, demos.episode_terminated,
-                          {**demos.metadata, **anchors})
+    return dataclasses.replace(demos, metadata={**demos.metadata, **anchors})
 
 
 def built_demos(recipe_path: Path, cache: Path) -> Path:
