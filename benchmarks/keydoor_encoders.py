@@ -3,7 +3,7 @@
     python benchmarks/keydoor_encoders.py [--size 8] [--train 180] [--epochs 60]
 
 Supervised BC of the library's actor (``ActorCritic`` with ``encoder="mlp"``,
-``"conv"`` or ``"ego"``) on the first ``--train`` shipped A* trajectories, Adam at a constant 1e-3,
+``"conv"``, ``"ego"`` or ``"ego-mlp"``; ``--encoders`` picks) on the first ``--train`` shipped A* trajectories, Adam at a constant 1e-3,
 minibatches of 128; then the validation accuracy on the last 20 trajectories (layouts it
 never saw) and the success rate of 200 fresh episodes, with sampled and greedy actions.
 """
@@ -82,15 +82,17 @@ def main() -> None:
     parser.add_argument("--train", type=int, default=180, help="training trajectories")
     parser.add_argument("--epochs", type=int, default=60)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--encoders", default="mlp,conv,ego,ego-mlp",
+                        help="comma-separated encoders to compare")
     args = parser.parse_args()
     torch.set_num_threads(1)
     print(f"Key-Door {args.size}x{args.size}: BC from {args.train} A* trajectories, "
           f"{args.epochs} epochs; accuracy on 20 unseen trajectories, success over 200 "
           "new episodes")
-    for encoder in ("mlp", "conv", "ego"):
+    for encoder in args.encoders.split(","):
         acc, sampled, greedy, seconds = clone(args.size, encoder, args.train, args.epochs,
                                               args.seed)
-        print(f"  {encoder:5s} val accuracy {acc:.3f}  success {sampled:.3f} sampled, "
+        print(f"  {encoder:7s} val accuracy {acc:.3f}  success {sampled:.3f} sampled, "
               f"{greedy:.3f} greedy  ({seconds:.0f} s of training)", flush=True)
 
 

@@ -122,8 +122,9 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
                    help="mlp: MLPs on the (one-hot) observation; conv: an 8-channel, "
                         "2-layer 3x3 convolution over a grid of object ids before the "
                         "policy, value and critic; ego (Key-Door): the convolution over the "
-                        "grid re-centred on the agent, for policy, value and critic (mlp; "
-                        "Key-Door: ego)")
+                        "grid re-centred on the agent; ego-mlp (Key-Door): MLPs over that "
+                        "re-centred grid, their first layer a lookup table, about 20x "
+                        "faster than ego (mlp; Key-Door: ego-mlp)")
     g.add_argument("--cnn", default=None, choices=CNNS,
                    help="CNN size for image observations (CarRacingFast-v0 only): small "
                         "(the default there) or authors (their Nature-style policy CNN "

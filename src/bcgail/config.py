@@ -15,7 +15,9 @@ PAPER_BUDGETS = {"Hopper-v5": 1_000_000, "Reacher-v5": 2_000_000, "Ant-v5": 3_00
 
 LEARNERS = ("ppo", "a2c", "reinforce")
 CRITICS = ("bce", "wasserstein", "logd", "potential")
-ENCODERS = ("mlp", "conv", "ego")
+ENCODERS = ("mlp", "conv", "ego", "ego-mlp")
+# the encoders that read a 2-D grid of object ids
+GRID_ENCODERS = ("conv", "ego", "ego-mlp")
 # CNN sizes for image observations (bcgail.nets.cnn.CNN_SIZES)
 CNNS = ("small", "authors")
 
@@ -60,10 +62,12 @@ def env_defaults(env_id: str) -> dict[str, Any]:
     """The settings in which ``env_id`` departs from the MuJoCo defaults (none for MuJoCo).
 
     The Key-Door grid world (method.md section 5) adds an imitation reward to its sparse
-    env reward, and here reads the one-hot grid re-centred on the agent with a small
-    convolution, for the policy, the value and the critic (``encoder="ego"``, see
-    :mod:`bcgail.nets.grid`; BC from 180 8x8 demonstrations succeeds in 0.89 of new
-    episodes with it, 0.25 with the plain grid's ``"conv"``). The paper gives no learner
+    env reward, and here reads the grid re-centred on the agent through a lookup table,
+    for the policy, the value and the critic (``encoder="ego-mlp"``, see
+    :mod:`bcgail.nets.lookup`: BC from 180 8x8 demonstrations predicts 97.9 % of unseen
+    actions with it, 97.6 % with the convolution of ``"ego"``, which it replaced because
+    it trains about 20x faster). It checkpoints every 30 s rather than every iteration
+    (an iteration takes a fraction of a second). The paper gives no learner
     settings for it. These are the ones under which GAIL learns the reference 8x8 grid
     (``KeyDoorRef-8x8-v0``, random layouts): each method's own learner (PPO, GAE 0.95,
     gamma 0.99; REINFORCE for ``reinforce``), 64 batched envs x 32 steps per iteration,
@@ -90,7 +94,8 @@ def env_defaults(env_id: str) -> dict[str, Any]:
             "disc_hidden": 64,
             "disc_batch": 256, "disc_warmup_iterations": 0, "disc_epochs": 1,
             "half_life": None, "half_life_steps": 200_000,
-            "encoder": "ego", "n_demos": KEYDOOR_DEMOS.get(size, 200), "steps": 1_000_000}
+            "encoder": "ego-mlp", "checkpoint_interval_s": 30.0,
+            "n_demos": KEYDOOR_DEMOS.get(size, 200), "steps": 1_000_000}
 
 
 @dataclass
@@ -140,12 +145,12 @@ class TrainConfig:
     max_grad_norm: float = 0.5
     shared_trunk: bool = False
     # "mlp": MLPs on the observation; "conv": a small convolution over a grid of object
-    # ids, shared by policy and value, and one in the critic (the grid world's setting);
-    # "ego": the same convolution over the Key-Door grid shifted to centre on the agent
-    # (nets/grid.py), for the policy, the value and the critic
+    # ids before the policy's, the value's and the critic's MLPs; "ego": the same
+    # convolution over the Key-Door grid shifted to centre on the agent (nets/grid.py);
+    # "ego-mlp" (the grid world's default): MLPs over that view, their first layer a
+    # lookup table (nets/lookup.py)
     encoder: str = "mlp"
-    # the critic's (discriminator's) own encoder, "mlp", "conv" or "ego"; None:
-    # ``encoder``'s.
+    # the critic's (discriminator's) own encoder, one of ENCODERS; None: ``encoder``'s.
     # "mlp" on a grid reads the flat one-hot grid: about 5x cheaper per critic step with
     # the gradient penalty at 12x12 than the convolution (benchmarks/keydoor.py)
     disc_encoder: str | None = None
@@ -224,6 +229,11 @@ class TrainConfig:
     # evaluation
     eval_episodes: int = 20
     eval_deterministic: bool = False
+    # seconds between checkpoints (0: after every iteration; the last iteration always
+    # writes one). A killed run resumes from its last checkpoint and re-runs what came
+    # after it. Where iterations take a fraction of a second and the nets are lookup
+    # tables (the grid world's ego-mlp), writing every iteration was 15 % of the run.
+    checkpoint_interval_s: float = 0.0
 
     @classmethod
     def for_env(cls, env: str, **overrides: Any) -> TrainConfig:
@@ -291,6 +301,9 @@ class TrainConfig:
             value = getattr(self, name)
             if value <= 0:
                 raise UserError(f"--{name.replace('_', '-')} must be positive, got {value}")
+        if self.checkpoint_interval_s < 0:
+            raise UserError("--set checkpoint_interval_s must be 0 (every iteration) or a "
+                            f"positive number of seconds, got {self.checkpoint_interval_s}")
         if self.encoder not in ENCODERS:
             raise UserError(f"unknown encoder {self.encoder!r}; choose one of "
                             f"{', '.join(ENCODERS)}")

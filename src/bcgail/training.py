@@ -21,7 +21,7 @@ from bcgail.algos.registry import Method, resolve
 from bcgail.atomic import can_create, write_atomic, write_json_atomic
 from bcgail.checkpoint import (CHECKPOINT, check_resumable, load_resume_checkpoint,
                                save_checkpoint)
-from bcgail.config import TrainConfig
+from bcgail.config import GRID_ENCODERS, TrainConfig
 from bcgail.data.demonstrations import Demonstrations, check_fits_env, load_demos
 from bcgail.envs import make_env, make_vec_env
 from bcgail.envs.keydoor import keydoor_size
@@ -129,9 +129,17 @@ def prepare(config: TrainConfig, out: str | Path,
                         f"{env.observation_space}; use --encoder mlp")
     for flag, value in (("--encoder ", config.encoder),
                         ("--set disc_encoder=", config.disc_encoder)):
-        if value == "ego" and keydoor_size(config.env) is None:
-            raise UserError(f"{flag}ego centres the view on the Key-Door agent; {config.env} "
-                            "is not a Key-Door env (use conv or mlp)")
+        if value in ("ego", "ego-mlp") and keydoor_size(config.env) is None:
+            raise UserError(f"{flag}{value} centres the view on the Key-Door agent; "
+                            f"{config.env} is not a Key-Door env (use conv or mlp)")
+    disc_encoder = config.disc_encoder or config.encoder
+    uses_critic = method.reward in ("gail", "sail")
+    if disc_encoder == "ego-mlp" and uses_critic and (
+            config.critic not in ("bce", "logd") or config.disc_action_input != "head"):
+        raise UserError("the ego-mlp critic takes --critic bce or logd with --set "
+                        "disc_action_input=head; for --critic "
+                        f"{config.critic} with disc_action_input="
+                        f"{config.disc_action_input}, add --set disc_encoder=ego")
     if config.disc_encoder == "conv" and grid_shape(env.observation_space) is None:
         raise UserError(f"--set disc_encoder=conv needs a 2-D grid of object ids, not "
                         f"observations {env.observation_space}; use disc_encoder=mlp")
@@ -323,10 +331,18 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
     if checkpoint is not None:
         loop.load_state_dict(checkpoint)
 
+    saved_at = time.monotonic()
+
     def log(row: dict[str, Any]) -> None:
-        # Row first, then checkpoint: a kill in between re-runs (and re-logs) the iteration.
+        nonlocal saved_at
+        # Row first, then checkpoint: a kill in between re-runs (and re-logs) the
+        # iterations since the last checkpoint (resuming drops their rows first).
         logger.log(row)
-        save_checkpoint(out / CHECKPOINT, loop.state_dict())
+        now = time.monotonic()
+        if (now - saved_at >= cfg.checkpoint_interval_s
+                or loop.iteration >= loop.settings.iterations):
+            save_checkpoint(out / CHECKPOINT, loop.state_dict())
+            saved_at = now
         if on_iteration is not None:
             on_iteration(row)
 
@@ -360,8 +376,9 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
     obs_dim, act_dim, discrete = space_dims(observation_space, action_space)
     categories = obs_categories(observation_space)
     disc_encoder = cfg.encoder if cfg.disc_encoder is None else cfg.disc_encoder
-    grid = grid_shape(observation_space) if disc_encoder in ("conv", "ego") else None
+    grid = grid_shape(observation_space) if disc_encoder in GRID_ENCODERS else None
     egocentric = disc_encoder == "ego"
+    lookup = disc_encoder == "ego-mlp"
     action_head = cfg.disc_action_input == "head"
     state_only = cfg.disc_action_input == "none"
 
@@ -372,6 +389,8 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
                                      warmup_epochs=cfg.disc_warmup_epochs,
                                      epochs=cfg.disc_epochs, replay=cfg.disc_replay)
         if cfg.critic == "wasserstein":
+            if lookup:  # prepare refuses it with an error line; never build another net
+                raise ValueError("the Wasserstein critic has no lookup (ego-mlp) form")
             return WassersteinCritic(obs_dim, act_dim, discrete, config, generator,
                                      cfg.imitation_coef, not cfg.frozen_discriminator,
                                      categories, grid, action_head=action_head,
@@ -381,7 +400,8 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
         kwargs: dict[str, Any] = dict(
             trainable=not cfg.frozen_discriminator, obs_categories=categories, grid=grid,
             image=image_shape(observation_space), cnn=cfg.cnn or "small",
-            action_head=action_head, state_only=state_only, egocentric=egocentric)
+            action_head=action_head, state_only=state_only, egocentric=egocentric,
+            lookup=lookup)
         if cfg.critic == "potential":
             del kwargs["state_only"]  # always: a potential is a function of the state
             return PotentialShaping(obs_dim, act_dim, discrete, config, generator,

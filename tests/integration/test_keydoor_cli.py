@@ -33,7 +33,7 @@ def test_astar_demos_then_each_grid_method(tmp_path: Path) -> None:
         assert config["learner"] == learner and config["normalize_reward"] is False
         assert config["critic"] == "logd" and config["disc_action_input"] == "head"
         assert config["epochs"] == (1 if algo == "reinforce" else 4)
-        assert config["encoder"] == "ego"
+        assert config["encoder"] == "ego-mlp" and config["checkpoint_interval_s"] == 30.0
         final = json.loads((out / "final.json").read_text())
         # An episode's return is its success, 0 or 1: the mean is the success rate.
         assert len(final["returns"]) == 2 and set(final["returns"]) <= {0.0, 1.0}

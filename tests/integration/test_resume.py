@@ -105,3 +105,37 @@ def test_a_run_from_before_a_new_setting_resumes_while_that_setting_is_at_its_de
     # Asking for a non-default value of a missing setting is a different run.
     with pytest.raises(UserError, match=r"different config \(disc_actions\)"):
         check_out_dir(out, dataclasses.replace(config, disc_actions="sampled"))
+
+
+def test_a_checkpoint_interval_writes_fewer_checkpoints_and_a_cut_run_still_resumes(
+        pendulum_demos_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from bcgail import training
+
+    saved: list[int] = []
+    save = training.save_checkpoint
+
+    def counting_save(path, state):  # type: ignore[no-untyped-def]
+        saved.append(int(state["iteration"]))
+        save(path, state)
+
+    monkeypatch.setattr(training, "save_checkpoint", counting_save)
+    config = TrainConfig(algo="bc-gail", env="Pendulum-v1", demos=str(pendulum_demos_file),
+                         n_demos=2, steps=2560, n_envs=2, n_steps=256, minibatches=4,
+                         epochs=1, disc_warmup_epochs=1, eval_episodes=1,
+                         checkpoint_interval_s=3600.0)
+    out = tmp_path / "run"
+
+    def cut_at_3(row: dict) -> None:
+        if row["iteration"] == 3:
+            raise KeyboardInterrupt  # the session ends: nothing checkpointed yet
+
+    with pytest.raises(KeyboardInterrupt):
+        training.run(training.prepare(config, out), cut_at_3, tensorboard=False)
+    assert saved == [] and not (out / CHECKPOINT).exists()
+    assert len(read_metrics(out / "metrics.csv")) == 4  # rows 0-3, past any checkpoint
+    training.run(training.prepare(config, out), tensorboard=False)
+    # Only the last iteration wrote one; the rerun dropped the cut run's rows first.
+    assert saved == [5]
+    assert [int(r["iteration"]) for r in read_metrics(out / "metrics.csv")] == list(range(5))
+    with pytest.raises(UserError, match="checkpoint_interval_s"):
+        TrainConfig(checkpoint_interval_s=-1.0).validate()

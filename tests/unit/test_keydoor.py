@@ -211,7 +211,7 @@ def test_reference_ids_and_step_limit_options() -> None:
     assert vec.door_opens_on_pickup and vec.max_steps == 80
     # The grid's defaults apply to the reference ids too.
     config = TrainConfig.for_env("KeyDoorRef-8x8-v0", algo="gail")
-    assert config.encoder == "ego" and config.critic == "logd"
+    assert config.encoder == "ego-mlp" and config.critic == "logd"
     assert config.disc_action_input == "head"
     # A do-nothing action (pick up, off the key) runs into the limit at exactly 10 N.
     env = gym.make("KeyDoorRef-8x8-v0")

@@ -153,12 +153,13 @@ def test_critic_reward_reuses_its_values_and_warms_up() -> None:
 def test_disc_encoder_picks_the_critics_own_encoder() -> None:
     from bcgail.algos.registry import method_for
     from bcgail.nets.grid import GridPairNet
+    from bcgail.nets.lookup import EgoLookupPairNet
     from bcgail.rewards.log_d import LogDReward
     from bcgail.training import make_reward_model
 
     env = KeyDoorVectorEnv(1, 8)
     spaces = env.single_observation_space, env.single_action_space
-    for disc_encoder, conv in ((None, True), ("conv", True), ("mlp", False), ("ego", True)):
+    for disc_encoder, conv in (("conv", True), ("mlp", False), ("ego", True)):
         # The paper's critic, reading the action as one more input.
         config = TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail", disc_encoder=disc_encoder,
                                      critic="wasserstein", disc_action_input="concat")
@@ -168,14 +169,19 @@ def test_disc_encoder_picks_the_critics_own_encoder() -> None:
         assert isinstance(critic.net, GridPairNet) == conv
         if not conv:  # the flat one-hot grid and the one-hot action
             assert critic.net[0].in_features == 64 * 9 + 6
-        else:  # ego (the grid's default encoder, so also None): the 15x15 view of the
-            # 8x8 grid, with one more id for "outside"
-            ego = disc_encoder in (None, "ego")
+        else:  # ego: the 15x15 view of the 8x8 grid, with one more id for "outside"
+            ego = disc_encoder == "ego"
             assert critic.net.state_dim == (15 * 15 * 10 if ego else 64 * 9)
-    # The grid's default: GAIL's discriminator with the log D reward, one output per action.
+    # The grid's default: GAIL's discriminator with the log D reward, one output per
+    # action, over the lookup of the grid's default encoder (ego-mlp).
     default = make_reward_model(TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail"),
                                 method_for("gail"), *spaces, torch.Generator().manual_seed(0))
-    assert isinstance(default, LogDReward) and default.net.action_head
+    assert isinstance(default, LogDReward) and isinstance(default.net, EgoLookupPairNet)
+    # The Wasserstein critic has no lookup form: refused, never silently another net.
+    with pytest.raises(ValueError, match="lookup"):
+        make_reward_model(TrainConfig.for_env("KeyDoor-8x8-v0", algo="gail",
+                                              critic="wasserstein"),
+                          method_for("gail"), *spaces, torch.Generator().manual_seed(0))
     with pytest.raises(UserError, match="disc_encoder must be one of"):
         TrainConfig.for_env("KeyDoor-8x8-v0", disc_encoder="cnn").validate()
 

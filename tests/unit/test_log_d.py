@@ -37,7 +37,8 @@ def test_reward_is_env_plus_coef_log_d_and_never_above_the_env_reward() -> None:
 def test_the_logd_critic_is_built_from_the_run_settings() -> None:
     config, method = resolve(TrainConfig.for_env("KeyDoorRef-8x8-v0", algo="gail",
                                                  critic="logd", imitation_coef=0.3,
-                                                 disc_action_input="none"))
+                                                 disc_action_input="none",
+                                                 disc_encoder="ego"))
     env = gym.make("KeyDoorRef-8x8-v0")
     model = make_reward_model(config, method, env.observation_space, env.action_space,
                               torch.Generator().manual_seed(0))

@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from bcgail.checkpoint import save_torch_atomic
+from bcgail.config import GRID_ENCODERS
 from bcgail.errors import UserError
 from bcgail.nets.normalizer import ObservationNormalizer
 from bcgail.nets.policy import ActorCritic, grid_shape, image_shape, obs_categories, space_dims
@@ -79,7 +80,7 @@ class Agent:
         policy = ActorCritic(spec["obs_dim"], spec["act_dim"], spec["discrete"],
                              shared=spec["shared"], categories=spec.get("categories") or None,
                              encoder=encoder,
-                             grid=obs_shape if encoder in ("conv", "ego") else None,  # type: ignore[arg-type]
+                             grid=obs_shape if encoder in GRID_ENCODERS else None,  # type: ignore[arg-type]
                              image=obs_shape if encoder == "cnn" else None,  # type: ignore[arg-type]
                              cnn=spec.get("cnn") or "small")
         agent = cls(policy, ObservationNormalizer(tuple(spec["obs_shape"])),

@@ -19,6 +19,7 @@ from torch.distributions import Categorical, Normal
 from bcgail.config import ENCODERS
 from bcgail.nets.cnn import CNN_SIZES, ImageEncoder
 from bcgail.nets.grid import GridConv, PairedGridConv
+from bcgail.nets.lookup import EgoFeatures
 from bcgail.nets.mlp import OneHot, mlp, numpy_forward, numpy_layers, one_hot_numpy
 
 LOG_2PI = math.log(2 * math.pi)
@@ -78,10 +79,12 @@ class ActorCritic(nn.Module):
         shared: one trunk for both heads instead of two separate nets.
         categories: observations are ``obs_dim`` integer ids in ``[0, categories)``,
             one-hot encoded before the first layer.
-        encoder: "mlp" (the inputs, one-hot if categorical, go straight to the MLPs) or
-            "conv" (a :class:`GridConv` over the one-hot grid before each net; one
-            shared by both when ``shared``).
-        grid: the grid's ``(H, W)``; needed by the "conv" encoder.
+        encoder: "mlp" (the inputs, one-hot if categorical, go straight to the MLPs),
+            "conv" or "ego" (a :class:`GridConv` over the one-hot grid or its egocentric
+            view before each net; one shared by both when ``shared``), or "ego-mlp" (the
+            MLPs read the egocentric view, their first layer an :class:`EgoFeatures`
+            lookup).
+        grid: the grid's ``(H, W)``; needed by the grid encoders.
         image: one uint8 image observation's ``(C, H, W)``: the "cnn" encoder (set by
             itself here; ``encoder`` must be "mlp" or "cnn").
         cnn: the CNN's size for images, "small" or "authors" (:mod:`bcgail.nets.cnn`).
@@ -124,6 +127,14 @@ class ActorCritic(nn.Module):
             self.value_encode: nn.Module = conv if shared else GridConv(grid, categories,
                                                                           egocentric=ego)
             sizes = [conv.out_dim, *hidden]
+        elif encoder == "ego-mlp":
+            if categories is None or grid is None or grid[0] * grid[1] != obs_dim:
+                raise ValueError("the ego-mlp encoder needs a 2-D grid of object ids")
+            features = EgoFeatures(grid, categories, hidden[0])
+            self.encode = features
+            self.value_encode = features if shared else EgoFeatures(grid, categories,
+                                                                    hidden[0])
+            sizes = list(hidden)  # the lookup is the first hidden layer
         elif encoder == "mlp":
             self.encode = OneHot(categories) if categories else nn.Identity()
             self.value_encode = self.encode  # stateless: nothing to share or separate
@@ -150,7 +161,15 @@ class ActorCritic(nn.Module):
                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(log-probability of ``actions``, entropy, value) per row, what
         :meth:`log_prob_entropy` and :meth:`value` give; the shared CNN of image nets
-        runs once for both (it is most of a minibatch's cost)."""
+        runs once for both (it is most of a minibatch's cost), and so do the lookups'
+        row indices."""
+        if self.encoder == "ego-mlp" and not self.shared:
+            # Both lookups read the same rows: find them once.
+            rows = self.encode.lookup.indices(obs)
+            features = self.encode.from_indices(rows)
+            logp, entropy = self._log_prob_entropy_of(self._distribution_at(features),
+                                                      actions)
+            return logp, entropy, self.critic(self.value_encode.from_indices(rows)).squeeze(-1)
         if self.encoder != "cnn":
             return (*self.log_prob_entropy(obs, actions), self.value(obs))
         features = self.encode(obs)
@@ -186,6 +205,9 @@ class ActorCritic(nn.Module):
         log_std = None if self.discrete else self.log_std.detach().numpy().astype(np.float32)
         if self.encoder == "cnn":
             # One encoder shared by both heads: TorchPolicy runs it once per step.
+            return TorchPolicy(copy.deepcopy(self).requires_grad_(False), log_std,
+                               self.discrete, None)
+        if self.encoder == "ego-mlp":
             return TorchPolicy(copy.deepcopy(self).requires_grad_(False), log_std,
                                self.discrete, None)
         if self.encoder in ("conv", "ego"):
@@ -252,13 +274,14 @@ class NumpyPolicy:
 
 @dataclass
 class TorchPolicy:
-    """Frozen copy of an :class:`ActorCritic` with a convolutional encoder, evaluated in
-    torch without gradients; the same interface as :class:`NumpyPolicy`."""
+    """Frozen copy of an :class:`ActorCritic` with a convolutional or lookup encoder,
+    evaluated in torch without gradients; the same interface as :class:`NumpyPolicy`."""
 
     net: ActorCritic
     log_std: np.ndarray | None
     discrete: bool
-    # the policy's and the value's encoders as one convolution (None: a shared encoder)
+    # the policy's and the value's encoders as one convolution (None: a shared encoder,
+    # or lookups)
     paired: PairedGridConv | None = None
 
     @torch.no_grad()
@@ -267,8 +290,15 @@ class TorchPolicy:
         """(action, logp, value) for a batch: what :meth:`act` then :meth:`value` give,
         with both encoders in one pass when they are separate."""
         x = torch.as_tensor(obs)
-        if self.paired is None:
-            features_pi = features_v = self.net.encode(x)
+        encode, value_encode = self.net.encode, self.net.value_encode
+        if isinstance(encode, EgoFeatures) and isinstance(value_encode, EgoFeatures):
+            # Both lookups read the same rows: find them once.
+            rows = encode.lookup.indices(x)
+            features_pi = encode.from_indices(rows)
+            features_v = features_pi if value_encode is encode else \
+                value_encode.from_indices(rows)
+        elif self.paired is None:
+            features_pi = features_v = encode(x)
         else:
             features_pi, features_v = self.paired(x)
         out = self.net.actor(features_pi).numpy()

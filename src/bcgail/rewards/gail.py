@@ -11,6 +11,7 @@ import torch.nn.functional as F
 from bcgail.minibatches import minibatch_indices
 from bcgail.nets.cnn import ImagePairNet, ImagePairRows
 from bcgail.nets.grid import ActionHead, GridPairNet, StateOnly, egocentric_shape, recentre
+from bcgail.nets.lookup import EgoLookupPairNet
 from bcgail.nets.mlp import mlp, one_hot_float
 from bcgail.rewards.base import Pairs
 
@@ -36,6 +37,8 @@ def gradient_penalty(net: torch.nn.Module, expert: torch.Tensor, policy: torch.T
                      generator: torch.Generator | None = None) -> torch.Tensor:
     """``mean((||grad_x d(x_mix)|| - 1)^2)`` at random mixes of expert and policy inputs."""
     u = torch.rand(expert.shape[0], 1, generator=generator)
+    if isinstance(net, EgoLookupPairNet):  # rows of ids: the net mixes after its lookup
+        return net.gradient_penalty(expert, policy, u)
     mix = (u * expert + (1 - u) * policy).requires_grad_(True)
     out = net(mix)
     (grad,) = torch.autograd.grad(out.sum(), mix, create_graph=True)
@@ -106,6 +109,10 @@ class GAILDiscriminator:
             ``discrete`` and a non-image state.
         state_only: the net reads the state alone, ``d(s, a) = net(s)``
             (:class:`StateOnly`); needs a non-image state.
+        lookup: an MLP over the egocentric view whose first layer is a lookup
+            (:class:`EgoLookupPairNet`, ``disc_encoder="ego-mlp"``); its rows carry the
+            grid's ids, not their one-hot; needs ``grid``, ``obs_categories`` and
+            ``action_head``.
     """
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
@@ -113,7 +120,10 @@ class GAILDiscriminator:
                  obs_categories: int | None = None, grid: tuple[int, int] | None = None,
                  image: tuple[int, int, int] | None = None, cnn: str = "small",
                  action_head: bool = False, state_only: bool = False,
-                 egocentric: bool = False) -> None:
+                 egocentric: bool = False, lookup: bool = False) -> None:
+        if lookup and (grid is None or obs_categories is None or not action_head
+                       or egocentric):
+            raise ValueError("a lookup critic needs a grid of object ids and action_head")
         if egocentric and (grid is None or obs_categories is None):
             raise ValueError("an egocentric critic needs a grid of object ids")
         if action_head and (not discrete or image is not None):
@@ -125,6 +135,7 @@ class GAILDiscriminator:
         self.obs_categories = obs_categories
         self.image = image
         self.egocentric = grid if egocentric else None
+        self.lookup = lookup
         if egocentric:
             assert grid is not None and obs_categories is not None
             # The net reads the view: its shape and one more id ("outside").
@@ -133,7 +144,10 @@ class GAILDiscriminator:
         h = config.hidden
         state_dim = obs_dim * (obs_categories or 1)  # the flat (one-hot) state's width
         self.net: torch.nn.Module
-        if image is not None:
+        if lookup:
+            assert grid is not None and obs_categories is not None
+            self.net = EgoLookupPairNet(grid, obs_categories, act_dim, h)
+        elif image is not None:
             self.net = ImagePairNet(image, act_dim, h, cnn)
         elif grid is not None:
             assert obs_categories is not None, "a grid critic needs categorical states"
@@ -179,12 +193,20 @@ class GAILDiscriminator:
             batches_e = minibatch_indices(len(x_e), bs, self.generator)
             for idx_p, idx_e in zip(batches_p, batches_e):
                 e, p = x_e[idx_e], x_p[idx_p]
-                loss = self.loss(self.net(e), self.net(p))
+                if isinstance(self.net, EgoLookupPairNet):
+                    # The same values as below (the mixes' draw comes first here, and
+                    # nothing else draws in between), each side's lookup done once.
+                    u = torch.rand(e.shape[0], 1, generator=self.generator)
+                    d_e, d_p, penalty = self.net.logits_and_penalty(e, p, u)
+                else:
+                    d_e, d_p, penalty = self.net(e), self.net(p), None
+                loss = self.loss(d_e, d_p)
                 extra = self.expert_extra_loss(e)
                 if extra is not None:
                     loss = loss + extra
-                loss = loss + self.config.grad_penalty * gradient_penalty(
-                    self.net, e, p, self.generator)
+                if penalty is None:
+                    penalty = gradient_penalty(self.net, e, p, self.generator)
+                loss = loss + self.config.grad_penalty * penalty
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self.optimizer.step()
@@ -209,6 +231,9 @@ class GAILDiscriminator:
             net: ImagePairNet = self.net  # type: ignore[assignment]
             return ImagePairRows.from_pixels(pixels, action_tensor(pairs, self.n_actions),
                                              self.image, net.pool)
+        if self.lookup:
+            ids = torch.as_tensor(pairs.obs, dtype=torch.float32).reshape(len(pairs), -1)
+            return torch.cat([ids, action_tensor(pairs, self.n_actions)], dim=1)
         return pairs_tensor(pairs, self.n_actions, self.obs_categories, self.egocentric)
 
     def _net_all(self, x: torch.Tensor | ImagePairRows) -> torch.Tensor:

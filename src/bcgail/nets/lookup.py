@@ -1,0 +1,265 @@
+"""An egocentric first layer for grids of object ids, computed by table lookup
+(``encoder="ego-mlp"``).
+
+A linear layer over the one-hot egocentric view (the grid re-centred on the agent, see
+:mod:`bcgail.nets.grid`) is a sum, over the view's cells, of one weight row per (cell, id).
+Two facts make that sum cheap on the Key-Door grid:
+
+- Choosing one id per cell as the reference (its row is 0, the difference absorbed by the
+  other rows and the bias) changes the parametrisation, not what the layer can compute.
+  With "empty" as the reference, only the non-empty cells (the wall, the door, the key,
+  the goal and the agent: ``N + 3`` of the ``N * N`` at most) contribute a row.
+- The view's cells beyond the grid depend only on where the agent stands, so their rows'
+  sum is any function of the agent's cell: one more table, indexed by it.
+
+So the layer is ``b + P[agent cell] + sum over non-empty cells c of E[offset(c), id(c)]``,
+``offset`` being the cell's place relative to the agent: whatever a linear layer over the
+one-hot egocentric view can compute. One more table makes it generalise as the
+convolution did: each non-empty cell also adds ``D[direction(c), id(c)]``, the direction
+being which of the 9 (row sign, column sign) sectors around the agent the cell lies in, so
+"the key is up and to my left" is learned once for every distance. Cloned from 180 of the
+8x8 demonstrations (``benchmarks/keydoor_encoders.py``), the policy predicts the expert's
+action on unseen layouts 97.9 % of the time with ``D`` and 92.4 % without (the ``ego``
+convolution: 97.6 %), and it costs ``2 (N + 3) + 1`` row lookups per grid instead of a
+convolution over ``(2N - 1)^2`` cells, where a 12x12 bc-gail iteration spent 95 % of its
+time.
+
+Read as a linear layer over its own input (one-hot agent cell, counts of (offset, id) and
+of (direction, id)), its input gradient is ``W g`` for the gradient ``g`` at its output,
+so ``||W g||^2 = g' (W' W) g``: the gradient penalty of a critic built on it needs only
+the ``width x width`` Gram matrix of the table (:meth:`EgoLookup.gram`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torch.autograd.function import once_differentiable
+
+from bcgail.envs.keydoor import OBJECTS
+from bcgail.nets.grid import AGENT_IDS
+from bcgail.nets.mlp import mlp
+
+# The id whose cells contribute no row (the reference id above).
+EMPTY_ID = 0
+# EgoLookup finds the agent's cell as the grid's highest id.
+assert set(AGENT_IDS) == set(range(min(AGENT_IDS), len(OBJECTS))), "agent ids must be highest"
+
+
+@cache
+def _frame_places(shape: tuple[int, int], categories: int
+                  ) -> tuple[torch.Tensor, torch.Tensor]:
+    # (H * W,) each: every cell's place in the (2H - 1, 2W - 1) offset frame, times the
+    # number of ids (a row's (offset, id) index is offset * categories + id), and the same
+    # shifted by the frame's centre: a cell's offset index from the agent is its centred
+    # place - the agent's place. Built once per size, as every step's grids are encoded.
+    h, w = shape
+    cell = torch.arange(h * w, dtype=torch.int32)
+    place = ((cell // w) * (2 * w - 1) + cell % w) * categories
+    centre = ((h - 1) * (2 * w - 1) + (w - 1)) * categories
+    return place, place + centre
+
+
+@cache
+def _direction_table(shape: tuple[int, int]) -> torch.Tensor:
+    # (agent cell, cell) -> which of the 9 directions (row and column signs) the cell lies
+    # in from the agent.
+    h, w = shape
+    cell = torch.arange(h * w)
+    dr = torch.sign((cell // w)[None, :] - (cell // w)[:, None]) + 1
+    dc = torch.sign((cell % w)[None, :] - (cell % w)[:, None]) + 1
+    return (dr * 3 + dc).to(torch.int32)
+
+
+@dataclass
+class LookupRows:
+    """The table rows a batch of grids adds up, as :meth:`EgoLookup.indices` finds them:
+    ``flat`` the non-empty cells' rows, grid after grid, ``starts`` each grid's first
+    place in ``flat`` (``embedding_bag``'s offsets), ``position`` each grid's agent-cell
+    row."""
+
+    flat: torch.Tensor
+    starts: torch.Tensor
+    position: torch.Tensor
+    grid: torch.Tensor  # the grid each entry of ``flat`` belongs to
+
+
+class _LookupSum(torch.autograd.Function):
+    """``table`` rows summed per grid: ``embedding_bag`` forward, and a backward of two
+    ``index_add`` calls, about 3x cheaper than ``embedding_bag``'s own on a 12x12 batch
+    (which was the largest single cost of a bc-gail minibatch)."""
+
+    @staticmethod
+    def forward(ctx, table: torch.Tensor, rows: LookupRows) -> torch.Tensor:  # type: ignore[override]
+        ctx.rows, ctx.shape = rows, table.shape
+        # One bag per grid (its non-empty cells; a grid of empty cells has an empty bag,
+        # which sums to 0), plus the row of the agent's cell.
+        bags = F.embedding_bag(rows.flat, table, rows.starts, mode="sum")
+        return bags + F.embedding(rows.position, table)
+
+    @staticmethod
+    @once_differentiable  # the gradient penalty differentiates the layers above it only
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, None]:  # type: ignore[override]
+        rows: LookupRows = ctx.rows
+        table_grad = grad.new_zeros(ctx.shape)
+        table_grad.index_add_(0, rows.flat, grad.index_select(0, rows.grid))
+        table_grad.index_add_(0, rows.position, grad)
+        return table_grad, None
+
+
+class EgoLookup(nn.Module):
+    """Flat ids ``(batch, H * W)`` (floats or ints) -> ``(batch, width)``: a linear layer
+    over the egocentric view, by lookup (module docstring).
+
+    Args:
+        shape: the grid's ``(H, W)``.
+        categories: number of object ids (id 0 is "empty").
+        width: output features.
+        orthogonal_gain: None starts the rows of one grid adding up to about unit
+            variance; a gain starts the table orthogonal, as a dense layer over the
+            lookup's one-hot input would (``W' W = gain^2 I``): a critic's gradient
+            penalty then starts where a dense critic's does.
+
+    A grid without an agent cell is read as if the agent stood on the first cell of its
+    highest id.
+    """
+
+    def __init__(self, shape: tuple[int, int], categories: int, width: int,
+                 orthogonal_gain: float | None = None) -> None:
+        super().__init__()
+        self.grid_shape = (int(shape[0]), int(shape[1]))
+        self.categories, self.width = categories, width
+        h, w = self.grid_shape
+        self.cells = h * w
+        self.offsets = (2 * h - 1) * (2 * w - 1)
+        # Rows: (offset, id) for every offset and id, one per agent cell, then (direction,
+        # id) for the 9 directions.
+        self.position_base = self.offsets * categories
+        self.direction_base = self.position_base + self.cells
+        self.table = nn.Parameter(torch.empty(self.direction_base + 9 * categories, width))
+        self.bias = nn.Parameter(torch.zeros(width))
+        if orthogonal_gain is None:
+            # About 2N + 7 rows add up per grid: their sum starts at a variance near 2.
+            nn.init.normal_(self.table, std=(h + 4) ** -0.5)
+        else:
+            nn.init.orthogonal_(self.table, gain=orthogonal_gain)
+
+    def indices(self, x: torch.Tensor) -> LookupRows:
+        """The table rows each grid of ``x`` adds up (:class:`LookupRows`)."""
+        # int32 throughout: the indices are small, and half the bytes of int64 to move
+        # (this runs for every minibatch and every env step).
+        ids = x.to(torch.int32)
+        # The agent ids are the highest, so a grid's first maximum is its agent's cell.
+        where = ids.argmax(dim=1)
+        # A cell's offset from the agent is (its place) - (the agent's place) + (the
+        # frame's centre), so every cell's row comes from one small table, elementwise.
+        place, centred = _frame_places(self.grid_shape, self.categories)
+        rows = centred[None, :] - place[where][:, None] + ids
+        filled = ids != EMPTY_ID
+        counts = filled.sum(dim=1)
+        # Each cell adds a second row: its id in the direction it lies in.
+        coarse = (self.direction_base + _direction_table(self.grid_shape)[where]
+                  * self.categories + ids)
+        # A cell's two rows side by side (selected apart: a mask expanded to both is
+        # several times slower to select with).
+        flat = torch.stack([rows.masked_select(filled), coarse.masked_select(filled)],
+                           dim=1).flatten().long()
+        counts = counts * 2
+        grid = torch.arange(len(ids)).repeat_interleave(counts)
+        return LookupRows(flat, counts.cumsum(0) - counts, self.position_base + where, grid)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.from_indices(self.indices(x))
+
+    def from_indices(self, rows: LookupRows) -> torch.Tensor:
+        """The layer's output from :meth:`indices`' rows."""
+        return _LookupSum.apply(self.table, rows) + self.bias
+
+    def gram(self) -> torch.Tensor:
+        """``W' W`` over the table (``(width, width)``): ``g' gram g`` is the squared
+        norm of the layer's input gradient for an output gradient ``g``."""
+        return self.table.T @ self.table
+
+
+class EgoFeatures(nn.Module):
+    """``tanh(EgoLookup(ids))``: the first hidden layer of an MLP over the egocentric
+    view (``encoder="ego-mlp"``); ``out_dim`` features.
+
+    Args:
+        shape, categories: the grid's, as :class:`EgoLookup`.
+        width: the layer's width.
+    """
+
+    def __init__(self, shape: tuple[int, int], categories: int, width: int) -> None:
+        super().__init__()
+        self.lookup = EgoLookup(shape, categories, width)
+        self.out_dim = width
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.lookup(x))
+
+    def from_indices(self, rows: LookupRows) -> torch.Tensor:
+        """The features from :meth:`EgoLookup.indices`' rows (the same for every
+        encoder of one grid shape, so a rollout computes them once for two encoders)."""
+        return torch.tanh(self.lookup.from_indices(rows))
+
+
+class EgoLookupPairNet(nn.Module):
+    """A GAIL critic ``d(s, a) = body(s)[a]`` over rows ``[ids (H * W), one-hot action]``
+    with an :class:`EgoLookup` first layer, and its own gradient penalty.
+
+    The usual penalty mixes expert and policy input rows; mixing ids means nothing, but
+    the first layer is linear in its one-hot input, so the mix's first-layer output is the
+    mix of the two rows' outputs, and the input gradient's norm comes from
+    :meth:`EgoLookup.gram` (module docstring). The action part is linear too: its gradient
+    is the row of every action's value. So :meth:`gradient_penalty` is the penalty of the
+    same net read as a dense MLP over [one-hot lookup input, one-hot action].
+    """
+
+    def __init__(self, shape: tuple[int, int], categories: int, act_dim: int,
+                 hidden: int) -> None:
+        super().__init__()
+        self.lookup = EgoLookup(shape, categories, hidden, orthogonal_gain=2 ** 0.5)
+        self.rest = mlp([hidden, hidden, act_dim])
+        self.state_dim = self.lookup.cells
+
+    def _split(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.lookup(x[:, :self.state_dim]), x[:, self.state_dim:]
+
+    def scores(self, x: torch.Tensor) -> torch.Tensor:
+        """``(batch, act_dim)``: every action's value in each row's state."""
+        return self.rest(torch.tanh(self._split(x)[0]))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        pre, actions = self._split(x)
+        return (self.rest(torch.tanh(pre)) * actions).sum(dim=1, keepdim=True)
+
+    def logits_and_penalty(self, expert: torch.Tensor, policy: torch.Tensor,
+                           u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(d(e), d(p), penalty)``, what ``self(e)``, ``self(p)`` and
+        :meth:`gradient_penalty` give, with each side's lookup done once."""
+        pre_e, a_e = self._split(expert)
+        pre_p, a_p = self._split(policy)
+        d_e = (self.rest(torch.tanh(pre_e)) * a_e).sum(dim=1, keepdim=True)
+        d_p = (self.rest(torch.tanh(pre_p)) * a_p).sum(dim=1, keepdim=True)
+        return d_e, d_p, self._penalty(pre_e, a_e, pre_p, a_p, u)
+
+    def gradient_penalty(self, expert: torch.Tensor, policy: torch.Tensor,
+                         u: torch.Tensor) -> torch.Tensor:
+        """``mean((||grad_x d(x_mix)|| - 1)^2)`` at ``x_mix = u e + (1 - u) p``, ``u``
+        ``(batch, 1)``, with ``x`` the one-hot input the first layer is linear in."""
+        return self._penalty(*self._split(expert), *self._split(policy), u)
+
+    def _penalty(self, pre_e: torch.Tensor, a_e: torch.Tensor, pre_p: torch.Tensor,
+                 a_p: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        pre = u * pre_e + (1 - u) * pre_p
+        scores = self.rest(torch.tanh(pre))
+        actions = u * a_e + (1 - u) * a_p
+        (g,) = torch.autograd.grad((scores * actions).sum(), pre, create_graph=True)
+        state_sq = ((g @ self.lookup.gram()) * g).sum(dim=1)
+        norm = (state_sq + (scores ** 2).sum(dim=1)).clamp_min(1e-12).sqrt()
+        return ((norm - 1) ** 2).mean()
