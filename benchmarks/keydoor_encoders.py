@@ -1,11 +1,13 @@
 """Does a cloned Key-Door policy generalise to new layouts? BC with each encoder.
 
     python benchmarks/keydoor_encoders.py [--size 8] [--train 180] [--epochs 60]
+                                          [--encoders mlp,conv,ego,ego-mlp]
 
 Supervised BC of the library's actor (``ActorCritic`` with ``encoder="mlp"``,
-``"conv"``, ``"ego"`` or ``"ego-mlp"``; ``--encoders`` picks) on the first ``--train`` shipped A* trajectories, Adam at a constant 1e-3,
-minibatches of 128; then the validation accuracy on the last 20 trajectories (layouts it
-never saw) and the success rate of 200 fresh episodes, with sampled and greedy actions.
+``"conv"``, ``"ego"`` or ``"ego-mlp"``; ``--encoders`` picks) on the first ``--train``
+shipped A* trajectories, Adam at a constant 1e-3, minibatches of 128; then the validation
+accuracy on the last 20 trajectories (layouts it never saw) and the success rate of 200
+fresh episodes, with sampled and greedy actions.
 """
 
 from __future__ import annotations

@@ -78,9 +78,9 @@ def _direction_table(shape: tuple[int, int]) -> torch.Tensor:
 @dataclass
 class LookupRows:
     """The table rows a batch of grids adds up, as :meth:`EgoLookup.indices` finds them:
-    ``flat`` the non-empty cells' rows, grid after grid, ``starts`` each grid's first
-    place in ``flat`` (``embedding_bag``'s offsets), ``position`` each grid's agent-cell
-    row."""
+    ``flat`` two rows per non-empty cell ((offset, id), then (direction, id)), grid after
+    grid, ``starts`` each grid's first place in ``flat`` (``embedding_bag``'s offsets),
+    ``position`` each grid's agent-cell row."""
 
     flat: torch.Tensor
     starts: torch.Tensor
@@ -119,10 +119,11 @@ class EgoLookup(nn.Module):
         shape: the grid's ``(H, W)``.
         categories: number of object ids (id 0 is "empty").
         width: output features.
-        orthogonal_gain: None starts the rows of one grid adding up to about unit
-            variance; a gain starts the table orthogonal, as a dense layer over the
-            lookup's one-hot input would (``W' W = gain^2 I``): a critic's gradient
-            penalty then starts where a dense critic's does.
+        orthogonal_gain: None starts the table normal, so that one grid's rows add up
+            to a variance near 2 (the policy's and value's); a gain starts it
+            orthogonal, as a dense layer over the lookup's one-hot input would
+            (``W' W = gain^2 I``): a critic's gradient penalty then starts where a
+            dense critic's does.
 
     A grid without an agent cell is read as if the agent stood on the first cell of its
     highest id.
