@@ -123,7 +123,7 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
                         "2-layer 3x3 convolution over a grid of object ids before the "
                         "policy, value and critic; ego (Key-Door): the convolution over the "
                         "grid re-centred on the agent; ego-mlp (Key-Door): MLPs over that "
-                        "re-centred grid, their first layer a lookup table, about 20x "
+                        "re-centred grid, their first layer a lookup table, about 17x "
                         "faster than ego (mlp; Key-Door: ego-mlp)")
     g.add_argument("--cnn", default=None, choices=CNNS,
                    help="CNN size for image observations (CarRacingFast-v0 only): small "

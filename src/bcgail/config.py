@@ -66,7 +66,7 @@ def env_defaults(env_id: str) -> dict[str, Any]:
     for the policy, the value and the critic (``encoder="ego-mlp"``, see
     :mod:`bcgail.nets.lookup`: BC from 180 8x8 demonstrations predicts 97.9 % of unseen
     actions with it, 97.6 % with the convolution of ``"ego"``, which it replaced because
-    it trains about 20x faster). It checkpoints every 30 s rather than every iteration
+    it trains about 17x faster). It checkpoints every 30 s rather than every iteration
     (an iteration takes a fraction of a second). The paper gives no learner
     settings for it. These are the ones under which GAIL learns the reference 8x8 grid
     (``KeyDoorRef-8x8-v0``, random layouts): each method's own learner (PPO, GAE 0.95,
