@@ -64,7 +64,7 @@ def env_defaults(env_id: str) -> dict[str, Any]:
     The Key-Door grid world (method.md section 5) adds an imitation reward to its sparse
     env reward, and here reads the grid re-centred on the agent through a lookup table,
     for the policy, the value and the critic (``encoder="ego-mlp"``, see
-    :mod:`bcgail.nets.lookup`: BC from 180 8x8 demonstrations predicts 97.9 % of unseen
+    :mod:`bcgail.nets.lookup`: BC from 180 8x8 demonstrations predicts 96.9 % of unseen
     actions with it, 97.6 % with the convolution of ``"ego"``, which it replaced because
     it trains about 17x faster). It checkpoints every 30 s rather than every iteration
     (an iteration takes a fraction of a second). The paper gives no learner

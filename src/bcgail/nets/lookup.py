@@ -19,7 +19,7 @@ convolution did: each non-empty cell also adds ``D[direction(c), id(c)]``, the d
 being which of the 9 (row sign, column sign) sectors around the agent the cell lies in, so
 "the key is up and to my left" is learned once for every distance. Cloned from 180 of the
 8x8 demonstrations (``benchmarks/keydoor_encoders.py``), the policy predicts the expert's
-action on unseen layouts 97.9 % of the time with ``D`` and 92.4 % without (the ``ego``
+action on unseen layouts 96.9 % of the time with ``D`` and 92.4 % without (the ``ego``
 convolution: 97.6 %), and it costs ``2 (N + 3) + 1`` row lookups per grid instead of a
 convolution over ``(2N - 1)^2`` cells, where a 12x12 bc-gail iteration spent 95 % of its
 time.
