@@ -40,12 +40,10 @@ import torch.nn.functional as F
 from torch import nn
 from torch.autograd.function import once_differentiable
 
-from bcgail.envs.keydoor import OBJECTS
+from bcgail.envs.keydoor import EMPTY, OBJECTS
 from bcgail.nets.grid import AGENT_IDS
 from bcgail.nets.mlp import mlp
 
-# The id whose cells contribute no row (the reference id above).
-EMPTY_ID = 0
 # EgoLookup finds the agent's cell as the grid's highest id.
 assert set(AGENT_IDS) == set(range(min(AGENT_IDS), len(OBJECTS))), "agent ids must be highest"
 
@@ -117,7 +115,7 @@ class EgoLookup(nn.Module):
 
     Args:
         shape: the grid's ``(H, W)``.
-        categories: number of object ids (id 0 is "empty").
+        categories: number of object ids (``EMPTY``, 0, is the reference id).
         width: output features.
         orthogonal_gain: None starts the table normal, so that one grid's rows add up
             to a variance near 2 (the policy's and value's); a gain starts it
@@ -133,7 +131,7 @@ class EgoLookup(nn.Module):
                  orthogonal_gain: float | None = None) -> None:
         super().__init__()
         self.grid_shape = (int(shape[0]), int(shape[1]))
-        self.categories, self.width = categories, width
+        self.categories = categories
         h, w = self.grid_shape
         self.cells = h * w
         self.offsets = (2 * h - 1) * (2 * w - 1)
@@ -160,7 +158,7 @@ class EgoLookup(nn.Module):
         # frame's centre), so every cell's row comes from one small table, elementwise.
         place, centred = _frame_places(self.grid_shape, self.categories)
         rows = centred[None, :] - place[where][:, None] + ids
-        filled = ids != EMPTY_ID
+        filled = ids != EMPTY  # empty cells are the reference: no row
         counts = filled.sum(dim=1)
         # Each cell adds a second row: its id in the direction it lies in.
         coarse = (self.direction_base + _direction_table(self.grid_shape)[where]
@@ -231,13 +229,16 @@ class EgoLookupPairNet(nn.Module):
     def _split(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.lookup(x[:, :self.state_dim]), x[:, self.state_dim:]
 
+    def _logits(self, pre: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        # d(s, a) from the lookup's output for s and the (one-hot or mixed) action row.
+        return (self.rest(torch.tanh(pre)) * actions).sum(dim=1, keepdim=True)
+
     def scores(self, x: torch.Tensor) -> torch.Tensor:
         """``(batch, act_dim)``: every action's value in each row's state."""
         return self.rest(torch.tanh(self._split(x)[0]))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        pre, actions = self._split(x)
-        return (self.rest(torch.tanh(pre)) * actions).sum(dim=1, keepdim=True)
+        return self._logits(*self._split(x))
 
     def logits_and_penalty(self, expert: torch.Tensor, policy: torch.Tensor,
                            u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -245,9 +246,8 @@ class EgoLookupPairNet(nn.Module):
         :meth:`gradient_penalty` give, with each side's lookup done once."""
         pre_e, a_e = self._split(expert)
         pre_p, a_p = self._split(policy)
-        d_e = (self.rest(torch.tanh(pre_e)) * a_e).sum(dim=1, keepdim=True)
-        d_p = (self.rest(torch.tanh(pre_p)) * a_p).sum(dim=1, keepdim=True)
-        return d_e, d_p, self._penalty(pre_e, a_e, pre_p, a_p, u)
+        return (self._logits(pre_e, a_e), self._logits(pre_p, a_p),
+                self._penalty(pre_e, a_e, pre_p, a_p, u))
 
     def gradient_penalty(self, expert: torch.Tensor, policy: torch.Tensor,
                          u: torch.Tensor) -> torch.Tensor:

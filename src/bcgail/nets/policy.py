@@ -163,18 +163,27 @@ class ActorCritic(nn.Module):
         :meth:`log_prob_entropy` and :meth:`value` give; the shared CNN of image nets
         runs once for both (it is most of a minibatch's cost), and so do the lookups'
         row indices."""
-        if self.encoder == "ego-mlp" and not self.shared:
-            # Both lookups read the same rows: find them once.
-            rows = self.encode.lookup.indices(obs)
-            features = self.encode.from_indices(rows)
+        if self.encoder == "ego-mlp":
+            features, value_features = self.ego_features(obs)
             logp, entropy = self._log_prob_entropy_of(self._distribution_at(features),
                                                       actions)
-            return logp, entropy, self.critic(self.value_encode.from_indices(rows)).squeeze(-1)
+            return logp, entropy, self.critic(value_features).squeeze(-1)
         if self.encoder != "cnn":
             return (*self.log_prob_entropy(obs, actions), self.value(obs))
         features = self.encode(obs)
         logp, entropy = self._log_prob_entropy_of(self._distribution_at(features), actions)
         return logp, entropy, self.critic(features).squeeze(-1)
+
+    def ego_features(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(policy features, value features) of an ``ego-mlp`` net: both lookups read the
+        same table rows, found once."""
+        encode, value_encode = self.encode, self.value_encode
+        assert isinstance(encode, EgoFeatures) and isinstance(value_encode, EgoFeatures)
+        rows = encode.lookup.indices(obs)
+        features = encode.from_indices(rows)
+        if value_encode is encode:  # shared
+            return features, features
+        return features, value_encode.from_indices(rows)
 
     def _distribution_at(self, features: torch.Tensor) -> Normal | Categorical:
         out = self.actor(features)
@@ -203,11 +212,8 @@ class ActorCritic(nn.Module):
         """A frozen copy of the current weights for rollouts: NumPy for MLPs (several
         times cheaper per call than torch at these sizes), torch for convolutions."""
         log_std = None if self.discrete else self.log_std.detach().numpy().astype(np.float32)
-        if self.encoder == "cnn":
-            # One encoder shared by both heads: TorchPolicy runs it once per step.
-            return TorchPolicy(copy.deepcopy(self).requires_grad_(False), log_std,
-                               self.discrete, None)
-        if self.encoder == "ego-mlp":
+        if self.encoder in ("cnn", "ego-mlp"):
+            # A shared CNN, or lookups: TorchPolicy computes both heads' features once.
             return TorchPolicy(copy.deepcopy(self).requires_grad_(False), log_std,
                                self.discrete, None)
         if self.encoder in ("conv", "ego"):
@@ -290,15 +296,10 @@ class TorchPolicy:
         """(action, logp, value) for a batch: what :meth:`act` then :meth:`value` give,
         with both encoders in one pass when they are separate."""
         x = torch.as_tensor(obs)
-        encode, value_encode = self.net.encode, self.net.value_encode
-        if isinstance(encode, EgoFeatures) and isinstance(value_encode, EgoFeatures):
-            # Both lookups read the same rows: find them once.
-            rows = encode.lookup.indices(x)
-            features_pi = encode.from_indices(rows)
-            features_v = features_pi if value_encode is encode else \
-                value_encode.from_indices(rows)
+        if self.net.encoder == "ego-mlp":
+            features_pi, features_v = self.net.ego_features(x)
         elif self.paired is None:
-            features_pi = features_v = encode(x)
+            features_pi = features_v = self.net.encode(x)
         else:
             features_pi, features_v = self.paired(x)
         out = self.net.actor(features_pi).numpy()
