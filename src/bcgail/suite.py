@@ -12,6 +12,7 @@ A suite is a TOML file::
     [[tasks]]
     env = "KeyDoor-8x8-v0"
     steps = 1_000_000       # any TrainConfig field, for this task's runs
+    per_method = { reinforce = { steps = 5_000_000 } }  # for one method's runs of it
 
     [[methods]]
     name = "bc"             # the label in reports and run directories
@@ -19,8 +20,9 @@ A suite is a TOML file::
     alpha = 1.0             # any TrainConfig field, for this method's runs
 
 Every (task, method, seed) is one run, configured by the env's own defaults
-(:meth:`TrainConfig.for_env`), then ``defaults``, the task's fields, the method's fields
-and the seed, in that order. Its directory is ``OUT/<env>/<method>/seed<k>``.
+(:meth:`TrainConfig.for_env`), then ``defaults``, the task's fields, the method's fields,
+the task's ``per_method`` fields for that method and the seed, in that order. Its
+directory is ``OUT/<env>/<method>/seed<k>``.
 
 The shipped suites are package data, ``src/bcgail/suites/<name>.toml``; ``bcgail run``
 takes their names as well as paths to suite files of your own.
@@ -117,6 +119,22 @@ def _fields(table: dict[str, Any], where: str, allowed: set[str]) -> dict[str, A
     return dict(table)
 
 
+def _per_method(task: dict[str, Any], labels: set[str], where: str,
+                allowed: set[str]) -> dict[str, dict[str, Any]]:
+    """A task's ``per_method`` table: method name -> TrainConfig fields for that method's
+    runs of this task; unknown method names and fields are refused."""
+    table = task.get("per_method", {})
+    if not isinstance(table, dict) or not all(isinstance(v, dict) for v in table.values()):
+        raise UserError(f"{where}: per_method must map method names to tables of settings, "
+                        "e.g. per_method = { reinforce = { steps = 5_000_000 } }")
+    unknown = sorted(set(table) - labels)
+    if unknown:
+        raise UserError(f"{where}: per_method names unknown methods {unknown}; the suite's "
+                        f"methods are {sorted(labels)}")
+    return {name: _fields(fields_, f"{where} per_method {name}", allowed)
+            for name, fields_ in table.items()}
+
+
 def load_suite(name_or_path: str) -> Suite:
     """Parse and validate a suite; every run's config is checked before anything runs."""
     path = resolve_suite_path(name_or_path)
@@ -148,14 +166,17 @@ def load_suite(name_or_path: str) -> Suite:
     for t in tasks:
         if "env" not in t:
             raise UserError(f"{path}: every [[tasks]] entry needs an env")
-        task_fields = _fields({k: v for k, v in t.items() if k != "env"},
+        task_fields = _fields({k: v for k, v in t.items() if k not in ("env", "per_method")},
                               f"{path} task {t['env']}", config_names)
+        per_method = _per_method(t, labels, f"{path} task {t['env']}", config_names)
         for m in methods:
             method_fields = _fields({k: v for k, v in m.items() if k != "name"},
                                     f"{path} method {m['name']}", config_names)
             for seed in seeds:
-                # Later layers override earlier ones: defaults, task, method, seed.
-                merged = {**defaults, **task_fields, **method_fields, "seed": seed}
+                # Later layers override earlier ones: defaults, task, method, the task's
+                # settings for this method (a budget that only one method needs), seed.
+                merged = {**defaults, **task_fields, **method_fields,
+                          **per_method.get(m["name"], {}), "seed": seed}
                 try:
                     config = TrainConfig.for_env(t["env"], **merged)
                 except TypeError as exc:

@@ -31,6 +31,40 @@ def test_a_suite_breaking_a_method_rule_is_refused_at_load(tmp_path: Path, metho
     assert fragment in str(info.value)
 
 
+def test_a_task_can_set_one_methods_runs(tmp_path: Path) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text('name = "s"\nseeds = [0, 1]\n'
+                    '[[tasks]]\nenv = "Pendulum-v1"\nsteps = 4096\n'
+                    'per_method = { r = { steps = 8192, lr = 0.01 } }\n'
+                    '[[tasks]]\nenv = "Hopper-v5"\nsteps = 4096\n'
+                    '[[methods]]\nname = "g"\nalgo = "gail"\n'
+                    '[[methods]]\nname = "r"\nalgo = "reinforce"\nlr = 0.5\n')
+    runs = {r.key: r.config for r in load_suite(str(path)).runs}
+    assert len(runs) == 8
+    # The task's per_method table wins over the method's own fields, for that task only.
+    for seed in (0, 1):
+        assert (runs[f"Pendulum-v1/r/seed{seed}"].steps,
+                runs[f"Pendulum-v1/r/seed{seed}"].lr) == (8192, 0.01)
+        assert (runs[f"Hopper-v5/r/seed{seed}"].steps,
+                runs[f"Hopper-v5/r/seed{seed}"].lr) == (4096, 0.5)
+        assert runs[f"Pendulum-v1/g/seed{seed}"].steps == 4096
+
+
+@pytest.mark.parametrize("per_method, fragment", [
+    ("{ x = { steps = 8192 } }", "per_method names unknown methods ['x']"),
+    ("{ g = { stepz = 8192 } }", "per_method g: unknown settings ['stepz']"),
+    ("{ g = 8192 }", "per_method must map method names to tables"),
+])
+def test_a_bad_per_method_table_is_refused(tmp_path: Path, per_method: str,
+                                            fragment: str) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text(f'name = "s"\n[[tasks]]\nenv = "Pendulum-v1"\nper_method = {per_method}\n'
+                    '[[methods]]\nname = "g"\nalgo = "gail"\n')
+    with pytest.raises(UserError) as info:
+        load_suite(str(path))
+    assert fragment in str(info.value)
+
+
 def test_untrained_gail_is_a_valid_suite_method(tmp_path: Path) -> None:
     # gail with a frozen discriminator is the paper's untrained-GAIL control, not an error.
     method = 'name = "g"\nalgo = "gail"\nfrozen_discriminator = true'
