@@ -393,11 +393,29 @@ def steps_label(x: float, _pos: Any = None) -> str:
     return f"{x:.0f}"
 
 
-def _steps_axis(ax: Any) -> None:
-    from matplotlib.ticker import FuncFormatter
+#: A task whose longest run is more than this many times its shortest gets a log steps
+#: axis: on a linear one the short runs would be squeezed into its first few percent.
+LOG_AXIS_RATIO = 4.0
 
+
+def steps_scale(lengths: Sequence[float]) -> str:
+    """``"log"`` when the runs' lengths in env steps differ by more than
+    :data:`LOG_AXIS_RATIO` (the grid world's REINFORCE at 15x the imitation methods'
+    budget), else ``"linear"``."""
+    positive = [x for x in lengths if x > 0]
+    if not positive or max(positive) <= LOG_AXIS_RATIO * min(positive):
+        return "linear"
+    return "log"
+
+
+def _steps_axis(ax: Any, scale: str = "linear") -> None:
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    ax.set_xscale(scale)
     ax.xaxis.set_major_formatter(FuncFormatter(steps_label))
-    ax.set_xlabel("environment steps")
+    if scale == "log":
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("environment steps" + (" (log scale)" if scale == "log" else ""))
 
 
 def _save(fig: Any, path: Path) -> Path:
@@ -434,6 +452,8 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
     for task in tasks:
         fig, ax = plt.subplots(figsize=(6.4, 4))
         anchors = None
+        scale = steps_scale([r.steps[-1] for m in methods for r in _runs(results, task, m)
+                             if r.trains_in_env and len(r.steps)])
         for method in methods:
             runs = _runs(results, task, method)
             if not runs:
@@ -465,7 +485,7 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
         if anchors and anchors[0] is not None:
             ax.axhline(anchors[0], color="k", linestyle="--", linewidth=1, label="expert")
             ax.axhline(anchors[1], color="grey", linestyle=":", linewidth=1, label="random")
-        _steps_axis(ax)
+        _steps_axis(ax, scale)
         ax.set_ylabel(f"training episode return\n(episodes of the last {window} iterations)")
         ax.set_title(f"{task}\n{_band_text(per_seed)}", fontsize=9)
         _legend_outside(ax)

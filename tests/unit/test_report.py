@@ -157,6 +157,16 @@ def test_method_colours_are_fixed_and_red_is_reds() -> None:
         ["0", "500", "100k", "1M", "1.5M"]
 
 
+def test_a_task_whose_budgets_differ_widely_gets_a_log_steps_axis() -> None:
+    from bcgail.report import steps_scale
+
+    # The grid's 12x12: REINFORCE's 30M steps beside the imitation methods' 2M.
+    assert steps_scale([2_000_896, 2_000_896, 30_001_152]) == "log"
+    assert steps_scale([2_000_896, 8_000_000]) == "linear"  # 4x: still readable
+    assert steps_scale([1_000_000, 1_000_000]) == "linear"
+    assert steps_scale([]) == "linear"
+
+
 def test_report_writes_png_and_svg_figures_and_profiles(tmp_path: Path) -> None:
     from bcgail.report import write_report
 
