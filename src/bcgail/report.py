@@ -689,8 +689,9 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
         lines.append(f"| *{label}* | " + " | ".join(cells) + " |")
     lines += ["", "(n) = seeds. Expert: the shipped demonstrations' mean return; random: a "
               "uniform-random policy (the anchor of our normalised scores); random "
-              "(untrained policy): the untrained Gaussian policy, std 1, unclipped actions "
-              "(the paper's Random row; the anchor of the comparison with Table 1).", "",
+              "(untrained policy): the freshly initialised policy (Gaussian with std 1 and "
+              "unclipped actions on continuous actions, near-uniform on discrete ones; the "
+              "paper's Random row, the anchor of the comparison with Table 1).", "",
               "## Expert-normalised score (mean over seeds [range])", ""]
     lines.append("| method | " + " | ".join(tasks) + " | IQM [95 % CI] |")
     lines.append("|---|" + "---|" * (len(tasks) + 1))
