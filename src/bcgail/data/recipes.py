@@ -7,9 +7,11 @@ in the data folder: the file's metadata (anchors included), and each episode's l
 return and SHA-256 of its frames and actions. The first run that needs the demos plays the
 expert again (about a minute on two cores), compares every episode with the recipe, and
 keeps the file in bcgail's cache folder (:func:`bcgail.shipped.cache_dir`); later runs read
-it from there. A rebuild that differs (another Box2D build may integrate differently) is
-refused with the episode that differs, and nothing is kept: training on other
-demonstrations under the shipped name would make results silently incomparable.
+it from there. A rebuild that differs (another Box2D build may integrate differently; the
+renderer's trigonometry comes from the C library, :mod:`bcgail.envs.portable_math`, so that
+a CPU's vector maths does not) is refused with the episode that differs, and nothing is
+kept: training on other demonstrations under the shipped name would make results silently
+incomparable.
 
 The random anchors are taken from the recipe, not measured again: they are the numbers
 the original file recorded, and rebuilding them would double the time for nothing that

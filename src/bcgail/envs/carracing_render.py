@@ -35,6 +35,7 @@ import numpy as np
 from gymnasium.envs.box2d.car_dynamics import (HULL_POLY1, HULL_POLY2, HULL_POLY3, HULL_POLY4,
                                                SIZE, WHEEL_R, WHEEL_W, WHEEL_WHITE)
 
+from bcgail.envs import portable_math as pm
 from bcgail.envs.carracing_raster import polygon_edges, rasterize_edges
 from bcgail.envs.carracing_track import GRASS_DIM, PLAYFIELD, SCALE, Track
 
@@ -68,7 +69,12 @@ PATCH_ROW, PATCH_COL, PATCH_H, PATCH_W = 56, 36, 28, 24
 def colour(rgb: tuple[int, int, int], gray: bool) -> np.ndarray:
     """A gymnasium colour as it comes out of its shrunk frame, gray (``(1,)``) or RGB."""
     c = np.maximum(np.asarray(rgb, np.float64) - SMOOTHSCALE_LOSS, 0.0)
-    return np.array([c @ np.asarray(GRAY_WEIGHTS)]) if gray else c
+    if not gray:
+        return c
+    # Summed in this order by hand, not by a BLAS dot whose kernel (and so its rounding)
+    # depends on the CPU: the shipped demos are checked bit for bit (portable_math).
+    (r, g, b), (wr, wg, wb) = c.tolist(), GRAY_WEIGHTS
+    return np.array([r * wr + g * wg + b * wb])
 
 
 def to_gray(rgb: np.ndarray) -> np.ndarray:
@@ -85,7 +91,7 @@ def zoom_at(t: float | np.ndarray) -> float | np.ndarray:
 def camera_matrices(pos: np.ndarray, angle: np.ndarray, zoom: np.ndarray) -> np.ndarray:
     """``(n, 2, 3)`` affine maps from world points to frame pixels for cars at ``pos``
     (``(n, 2)``) heading ``angle`` (``(n,)``, the hull's angle)."""
-    c, s = np.cos(-angle), np.sin(-angle)
+    c, s = pm.cos(-angle), pm.sin(-angle)
     px, py = pos[:, 0], pos[:, 1]
     m = np.empty((len(pos), 2, 3))
     # window x = W/2 + zoom * (rotated offset x); window y = 3H/4 - zoom * (rotated y),
@@ -437,18 +443,19 @@ class FrameRenderer:
         ch = frame.shape[-1]
         h_ang = car.hull[:, 2]
         rel = car.wheels[:, :, :2] - car.hull[:, None, :2]
-        c, s = np.cos(-h_ang)[:, None], np.sin(-h_ang)[:, None]
+        c, s = pm.cos(-h_ang)[:, None], pm.sin(-h_ang)[:, None]
         # Wheel centres and headings in the car's frame (the camera's, up to scale).
         cx = c * rel[..., 0] - s * rel[..., 1]
         cy = s * rel[..., 0] + c * rel[..., 1]
         phi = car.wheels[:, :, 2] - h_ang[:, None]
-        cp, sp = np.cos(phi)[..., None], np.sin(phi)[..., None]
+        cp, sp = pm.cos(phi)[..., None], pm.sin(phi)[..., None]
         # The stripe: the part of the wheel between the rotation angles phase and
         # phase + 1.2 seen from the side, hidden when both lie on the far half.
         a1, a2 = car.phase, car.phase + 1.2
-        s1, s2 = np.sin(a1), np.sin(a2)
-        c1 = np.where(s1 > 0, np.sign(np.cos(a1)), np.cos(a1))
-        c2 = np.where(s2 > 0, np.sign(np.cos(a2)), np.cos(a2))
+        s1, s2 = pm.sin(a1), pm.sin(a2)
+        cos1, cos2 = pm.cos(a1), pm.cos(a2)
+        c1 = np.where(s1 > 0, np.sign(cos1), cos1)
+        c2 = np.where(s2 > 0, np.sign(cos2), cos2)
         shown = ~((s1 > 0) & (s2 > 0))
         hw, hr = WHEEL_W * SIZE, WHEEL_R * SIZE
         lx = np.broadcast_to(np.array([-hw, hw, hw, -hw]), (n, 4, 4))

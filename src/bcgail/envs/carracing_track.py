@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bcgail.envs import portable_math as pm
+
 SCALE = 6.0  # world units per "track unit" of gymnasium's constants
 TRACK_RAD = 900 / SCALE
 PLAYFIELD = 2000 / SCALE  # the car leaves the field (and the episode ends) beyond this
@@ -173,7 +175,7 @@ def _kerb_flags(beta: np.ndarray) -> np.ndarray:
 def _build(lap: np.ndarray) -> Track:
     """Tiles and kerbs of a closed lap of centre points."""
     beta, x, y = lap[:, 1], lap[:, 2], lap[:, 3]
-    across = np.stack([np.cos(beta), np.sin(beta)], axis=1)  # towards the road's right
+    across = np.stack([pm.cos(beta), pm.sin(beta)], axis=1)  # towards the road's right
     centre = np.stack([x, y], axis=1)
     left, right = centre - TRACK_WIDTH * across, centre + TRACK_WIDTH * across
     prev = np.roll(np.arange(len(lap)), 1)  # point i - 1, and the last one for tile 0

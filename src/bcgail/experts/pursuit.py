@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+from bcgail.envs import portable_math as pm
 from bcgail.envs.carracing_track import TRACK_DETAIL_STEP
 
 # Front to rear axle of gymnasium's car (wheels at y = +80 and -82, times SIZE 0.02).
@@ -83,7 +84,7 @@ class PursuitDriver:
         # The largest heading change between here and each point within the window ahead.
         span = max(2, round(max(speed, 10.0) * s.brake_window / TRACK_DETAIL_STEP))
         beta = track.points[(self.index + np.arange(span)) % n, 1]
-        turn = np.abs(np.angle(np.exp(1j * (beta - beta[0])))).max()
+        turn = np.abs(pm.wrapped_angle(beta - beta[0])).max()
         target = max(s.v_min, s.v_max - s.turn_slowdown * turn)
         gas = 1.0 if speed < target and abs(steer) < s.hard_steer else 0.0
         brake = 0.8 if speed > target + s.brake_margin else 0.0
