@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from bcgail.algos.bc import BCConfig, BCTerm, split_train_val, train_bc
+from bcgail.algos.bc import BCConfig, BCTerm, ExpertInputs, split_train_val, train_bc
 from bcgail.algos.registry import Method, resolve
 from bcgail.atomic import can_create, write_atomic, write_json_atomic
 from bcgail.checkpoint import (CHECKPOINT, check_resumable, load_resume_checkpoint,
@@ -364,8 +364,14 @@ def bc_term_factory(batch_size: int, generator: torch.Generator
     """The loop's extra-loss factory for the paper's method: ``alpha * L_BC`` on fresh
     expert minibatches of ``batch_size`` (states through the agent's filter)."""
 
+    kept: list[ExpertInputs] = []  # the inputs of the last expert pairs seen
+
     def make(alpha: float, expert: Pairs) -> BCTerm:
-        return BCTerm(expert.obs, expert.actions, alpha, batch_size, generator)
+        # The loop hands over the same pairs while the agent's filter is static: their
+        # inputs are made once, not every iteration.
+        if not kept or kept[0].obs is not expert.obs:
+            kept[:] = [ExpertInputs(expert.obs)]
+        return BCTerm(kept[0], expert.actions, alpha, batch_size, generator)
 
     return make
 

@@ -121,7 +121,8 @@ def test_image_discriminator_trains_on_uint8_pairs(size: str) -> None:
 def test_bc_term_keeps_expert_pixels_uint8() -> None:
     obs = frames(10).reshape(10, -1)
     term = BCTerm(obs, np.zeros((10, 3), np.float32), 0.5, 4, torch.Generator())
-    assert term.obs.dtype == torch.uint8 and np.shares_memory(term.obs.numpy(), obs)
+    x = term.inputs.tensor
+    assert x.dtype == torch.uint8 and np.shares_memory(x.numpy(), obs)
     agent = Agent.for_spaces(OBS_SPACE, ACT_SPACE)
     assert torch.isfinite(term(agent.policy))
 

@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 import torch
 
+from bcgail.algos.bc import BCTerm, ExpertInputs
 from bcgail.config import TrainConfig
 from bcgail.envs.keydoor import AGENT, EMPTY, GOAL, KEY, WALL, KeyDoorVectorEnv
 from bcgail.errors import UserError
 from bcgail.nets.agent import Agent
 from bcgail.nets.grid import egocentric_shape, recentre
-from bcgail.nets.lookup import EgoLookup, EgoLookupPairNet, LookupRows
+from bcgail.nets.lookup import EgoLookup, EgoLookupPairNet, IndexedGrids, LookupRows
 from bcgail.nets.mlp import one_hot_float
 from bcgail.nets.policy import TorchPolicy
 from bcgail.rewards.gail import gradient_penalty
@@ -115,6 +116,45 @@ def test_a_grid_with_nothing_in_it_adds_only_its_agent_cell_row() -> None:
     assert rows.position.tolist() == [layer.position_base, layer.position_base + 7]
     with torch.no_grad():
         torch.testing.assert_close(layer(x)[0], layer.table[layer.position_base] + layer.bias)
+
+
+def assert_same_rows(a: LookupRows, b: LookupRows) -> None:
+    for name in ("flat", "starts", "position", "grid", "counts"):
+        assert torch.equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_indexed_grids_pick_exactly_the_rows_the_lookup_finds() -> None:
+    layer = EgoLookup((8, 8), 9, 4)
+    x = torch.cat([grids(40, 8), torch.arange(40.0)[:, None]], dim=1)  # one extra column
+    indexed = IndexedGrids.of(x, layer)
+    idx = torch.tensor([7, 3, 3, 39, 0, 21])  # repeats and any order, as minibatches draw
+    part = indexed[idx]
+    assert isinstance(part, IndexedGrids) and len(part) == 6 and part.shape == (6, 65)
+    assert_same_rows(part.rows, layer.indices(x[idx, :64]))
+    assert torch.equal(part.ids, x[idx]) and torch.equal(part[:, 64:], x[idx, 64:])
+    # A slice, and a selection of a selection.
+    assert_same_rows(indexed[::5].rows, layer.indices(x[::5, :64]))
+    again = part[torch.tensor([5, 0])]
+    assert_same_rows(again.rows, layer.indices(x[torch.tensor([21, 7]), :64]))
+    assert torch.equal(again.ids, x[torch.tensor([21, 7])])
+    assert len(indexed[torch.tensor([], dtype=torch.long)].rows.flat) == 0
+    with torch.no_grad():
+        assert torch.equal(layer(part), layer(x[idx, :64]))
+    with pytest.raises(ValueError, match="indexed for"):
+        EgoLookup((6, 6), 9, 4).rows_of(IndexedGrids.of(grids(2, 6), EgoLookup((6, 6), 10, 4)))
+
+
+def test_bc_term_keeps_one_indexing_of_the_demos_per_policy() -> None:
+    env = KeyDoorVectorEnv(1, 8)
+    agent = Agent.for_spaces(env.single_observation_space, env.single_action_space,
+                             encoder="ego-mlp")
+    obs = grids(30, 8).numpy()
+    inputs = ExpertInputs(obs)
+    first = inputs.for_policy(agent.policy)
+    assert isinstance(first, IndexedGrids) and inputs.for_policy(agent.policy) is first
+    term = BCTerm(inputs, np.zeros(30, np.int64), 0.5, 8, torch.Generator().manual_seed(0))
+    plain = BCTerm(obs, np.zeros(30, np.int64), 0.5, 8, torch.Generator().manual_seed(0))
+    assert torch.equal(term(agent.policy), plain(agent.policy))  # the same draw, same loss
 
 
 def test_the_lookup_critics_penalty_is_the_dense_penalty() -> None:

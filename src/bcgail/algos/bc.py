@@ -12,6 +12,7 @@ from torch import nn
 
 from bcgail.learners.base import linear_lr
 from bcgail.minibatches import minibatch_indices
+from bcgail.nets.lookup import IndexedGrids
 from bcgail.nets.policy import ActorCritic
 
 
@@ -48,24 +49,47 @@ def validation_loss(policy: ActorCritic, obs: torch.Tensor, actions: torch.Tenso
     return -total / len(obs)
 
 
+class ExpertInputs:
+    """Expert observations as the policy reads them, made once for every iteration's
+    :class:`BCTerm`: the tensor of :func:`policy_inputs`, and for an ``ego-mlp`` policy
+    its grids with their lookup rows found once (:meth:`ActorCritic.indexed`)."""
+
+    def __init__(self, obs: np.ndarray) -> None:
+        self.obs = obs
+        self.tensor = policy_inputs(obs)
+        self._for: ActorCritic | None = None
+        self._indexed: torch.Tensor | IndexedGrids = self.tensor
+
+    def __len__(self) -> int:
+        return len(self.tensor)
+
+    def for_policy(self, policy: ActorCritic) -> torch.Tensor | IndexedGrids:
+        """The inputs ``policy`` reads (its own rows, kept while it is the same net)."""
+        if self._for is not policy:
+            self._indexed, self._for = policy.indexed(self.tensor), policy
+        return self._indexed
+
+
 class BCTerm:
     """The extra policy loss ``alpha * L_BC`` on a fresh expert minibatch per call.
 
-    ``obs`` must already be normalised with the agent's filter (not updated by them).
-    The unweighted losses are accumulated for logging; read them with :meth:`metrics`.
+    ``obs`` (an array, or :class:`ExpertInputs` made from one) must already be
+    normalised with the agent's filter (not updated by them). The unweighted losses are
+    accumulated for logging; read them with :meth:`metrics`.
     """
 
-    def __init__(self, obs: np.ndarray, actions: np.ndarray, alpha: float, batch_size: int,
-                 generator: torch.Generator) -> None:
-        self.obs = policy_inputs(obs)
+    def __init__(self, obs: np.ndarray | ExpertInputs, actions: np.ndarray, alpha: float,
+                 batch_size: int, generator: torch.Generator) -> None:
+        self.inputs = obs if isinstance(obs, ExpertInputs) else ExpertInputs(obs)
         self.actions = torch.as_tensor(actions)
         self.alpha, self.batch_size, self.generator = alpha, batch_size, generator
         self._sum = torch.zeros(())
         self._count = 0
 
     def __call__(self, policy: ActorCritic) -> torch.Tensor:
-        idx = torch.randint(len(self.obs), (self.batch_size,), generator=self.generator)
-        loss = bc_loss(policy, self.obs[idx], self.actions[idx])
+        x = self.inputs.for_policy(policy)
+        idx = torch.randint(len(self.inputs), (self.batch_size,), generator=self.generator)
+        loss = bc_loss(policy, x[idx], self.actions[idx])  # type: ignore[arg-type]
         self._sum += loss.detach()
         self._count += 1
         return self.alpha * loss

@@ -135,6 +135,8 @@ class MinibatchLearner:
         if cfg.normalize_advantages:
             adv = batch.advantages
             batch.advantages = (adv - adv.mean()) / (adv.std() + 1e-8)
+        # Grids read by lookups: their table rows found once for every epoch's minibatches.
+        batch.obs = self.policy.indexed(batch.obs)  # type: ignore[assignment]
         n = len(batch)
         mb_size = max(1, n // cfg.minibatches)
         sums: dict[str, torch.Tensor] = {}

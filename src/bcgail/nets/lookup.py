@@ -84,6 +84,67 @@ class LookupRows:
     starts: torch.Tensor
     position: torch.Tensor
     grid: torch.Tensor  # the grid each entry of ``flat`` belongs to
+    counts: torch.Tensor  # each grid's number of entries in ``flat``
+
+    def select(self, idx: torch.Tensor) -> LookupRows:
+        """The rows of the grids ``idx`` (a 1-D index tensor), in that order: exactly
+        what :meth:`EgoLookup.indices` finds for those grids, picked out of these."""
+        counts = self.counts[idx]
+        ends = counts.cumsum(0)
+        starts = ends - counts
+        total = int(ends[-1]) if len(idx) else 0
+        grid = torch.arange(len(idx)).repeat_interleave(counts, output_size=total)
+        # An entry's place here: its grid's first place here plus its place in the grid.
+        shift = self.starts[idx] - starts
+        flat = self.flat[torch.arange(total) + shift[grid]]
+        return LookupRows(flat, starts, self.position[idx], grid, counts)
+
+
+class IndexedGrids:
+    """A batch of rows of flat ids (``(batch, columns)``, the first ``H * W`` columns a
+    grid, any further ones passed through) with their :class:`LookupRows` found once.
+
+    The learners index the same rollout and the same expert demonstrations minibatch
+    after minibatch; the rows of a minibatch are then picked out of the whole batch's
+    (:meth:`LookupRows.select`) instead of found again from its ids, which cost as much
+    as the lookup's forward and backward together on 12x12. Indexing by rows (``x[idx]``,
+    an index tensor or a slice) gives an :class:`IndexedGrids` of those rows; indexing by
+    ``(rows, columns)`` gives the plain tensor of ids.
+    """
+
+    def __init__(self, ids: torch.Tensor, rows: LookupRows, key: tuple,
+                 picked: torch.Tensor | None = None) -> None:
+        # The ids are ``ids[picked]`` (all of ``ids`` when None), gathered only when read:
+        # the lookups need the rows alone, and a critic only the columns after the grid.
+        self._ids, self._picked = ids, picked
+        self.rows, self.key = rows, key
+
+    @classmethod
+    def of(cls, x: torch.Tensor, lookup: EgoLookup) -> IndexedGrids:
+        """``x`` with the rows ``lookup`` reads from its first ``H * W`` columns."""
+        return cls(x, lookup.indices(x[:, :lookup.cells]), lookup.rows_key)
+
+    @property
+    def ids(self) -> torch.Tensor:
+        """The rows of ids themselves."""
+        return self._ids if self._picked is None else self._ids[self._picked]
+
+    @property
+    def shape(self) -> torch.Size:
+        return torch.Size((len(self), self._ids.shape[1]))
+
+    def __len__(self) -> int:
+        return int((self._ids if self._picked is None else self._picked).shape[0])
+
+    def __getitem__(self, key: torch.Tensor | slice | tuple) -> IndexedGrids | torch.Tensor:
+        if isinstance(key, tuple):  # (rows, columns): the ids; the columns picked first
+            rows, cols = key
+            part = self._ids[:, cols]
+            return (part if self._picked is None else part[self._picked])[rows]
+        if isinstance(key, slice):
+            key = torch.arange(len(self))[key]
+        picked = key if self._picked is None else self._picked[key]
+        return IndexedGrids(self._ids, self.rows.select(key), self.key, picked)
 
 
 class _LookupSum(torch.autograd.Function):
@@ -169,10 +230,26 @@ class EgoLookup(nn.Module):
                            dim=1).flatten().long()
         counts = counts * 2
         grid = torch.arange(len(ids)).repeat_interleave(counts)
-        return LookupRows(flat, counts.cumsum(0) - counts, self.position_base + where, grid)
+        return LookupRows(flat, counts.cumsum(0) - counts, self.position_base + where, grid,
+                          counts)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.from_indices(self.indices(x))
+    @property
+    def rows_key(self) -> tuple:
+        """What :meth:`indices` depends on: lookups of equal keys read the same rows."""
+        return (self.grid_shape, self.categories)
+
+    def rows_of(self, x: torch.Tensor | IndexedGrids) -> LookupRows:
+        """The rows of ``x``: found once already for :class:`IndexedGrids` (of this
+        lookup's grids), else by :meth:`indices`."""
+        if isinstance(x, IndexedGrids):
+            if x.key != self.rows_key:
+                raise ValueError(f"grids indexed for {x.key}, read by a lookup of "
+                                 f"{self.rows_key}")
+            return x.rows
+        return self.indices(x)
+
+    def forward(self, x: torch.Tensor | IndexedGrids) -> torch.Tensor:
+        return self.from_indices(self.rows_of(x))
 
     def from_indices(self, rows: LookupRows) -> torch.Tensor:
         """The layer's output from :meth:`indices`' rows."""
@@ -226,7 +303,9 @@ class EgoLookupPairNet(nn.Module):
         self.rest = mlp([hidden, hidden, act_dim])
         self.state_dim = self.lookup.cells
 
-    def _split(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _split(self, x: torch.Tensor | IndexedGrids) -> tuple[torch.Tensor, torch.Tensor]:
+        if isinstance(x, IndexedGrids):
+            return self.lookup(x), x[:, self.state_dim:]
         return self.lookup(x[:, :self.state_dim]), x[:, self.state_dim:]
 
     def _logits(self, pre: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:

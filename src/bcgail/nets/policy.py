@@ -19,7 +19,7 @@ from torch.distributions import Categorical, Normal
 from bcgail.config import ENCODERS
 from bcgail.nets.cnn import CNN_SIZES, ImageEncoder
 from bcgail.nets.grid import GridConv, PairedGridConv
-from bcgail.nets.lookup import EgoFeatures
+from bcgail.nets.lookup import EgoFeatures, IndexedGrids
 from bcgail.nets.mlp import OneHot, mlp, numpy_forward, numpy_layers, one_hot_numpy
 
 LOG_2PI = math.log(2 * math.pi)
@@ -179,11 +179,20 @@ class ActorCritic(nn.Module):
         same table rows, found once."""
         encode, value_encode = self.encode, self.value_encode
         assert isinstance(encode, EgoFeatures) and isinstance(value_encode, EgoFeatures)
-        rows = encode.lookup.indices(obs)
+        rows = encode.lookup.rows_of(obs)
         features = encode.from_indices(rows)
         if value_encode is encode:  # shared
             return features, features
         return features, value_encode.from_indices(rows)
+
+    def indexed(self, obs: torch.Tensor) -> torch.Tensor | IndexedGrids:
+        """``obs`` as the nets read it minibatch after minibatch: an ``ego-mlp`` net's
+        grids with their lookup rows found once (:class:`IndexedGrids`; the same values
+        as from ``obs`` itself), any other net's ``obs`` unchanged."""
+        if self.encoder != "ego-mlp":
+            return obs
+        assert isinstance(self.encode, EgoFeatures)
+        return IndexedGrids.of(obs, self.encode.lookup)
 
     def _distribution_at(self, features: torch.Tensor) -> Normal | Categorical:
         out = self.actor(features)

@@ -11,7 +11,7 @@ import torch.nn.functional as F
 from bcgail.minibatches import minibatch_indices
 from bcgail.nets.cnn import ImagePairNet, ImagePairRows
 from bcgail.nets.grid import ActionHead, GridPairNet, StateOnly, egocentric_shape, recentre
-from bcgail.nets.lookup import EgoLookupPairNet
+from bcgail.nets.lookup import EgoLookupPairNet, IndexedGrids
 from bcgail.nets.mlp import mlp, one_hot_float
 from bcgail.rewards.base import Pairs
 
@@ -179,10 +179,14 @@ class GAILDiscriminator:
             return self.summary(x_e[::stride], x_now)
         x_p = x_now
         if self.config.replay > 1:
-            if not isinstance(x_now, torch.Tensor):
+            if isinstance(x_now, ImagePairRows):
                 raise ValueError("a replay of rollouts needs flat (non-image) pairs")
             self._replay = [*self._replay, x_now][-self.config.replay:]
-            x_p = torch.cat(self._replay)
+            if isinstance(x_now, IndexedGrids):
+                x_p = IndexedGrids.of(torch.cat([x.ids for x in self._replay]),
+                                      self.net.lookup)  # type: ignore[arg-type]
+            else:
+                x_p = torch.cat(self._replay)  # type: ignore[arg-type]
         # Equal-sized expert and policy minibatches (the penalty mixes them row by row).
         bs = min(self.config.batch_size, len(x_p), len(x_e))
         total = torch.zeros(())
@@ -223,7 +227,7 @@ class GAILDiscriminator:
         """A further loss term on the expert minibatch's rows; None (GAIL's: none)."""
         return None
 
-    def _inputs(self, pairs: Pairs) -> torch.Tensor | ImagePairRows:
+    def _inputs(self, pairs: Pairs) -> torch.Tensor | ImagePairRows | IndexedGrids:
         if self.image is not None:
             if pairs.obs.dtype != np.uint8:
                 raise ValueError("an image discriminator needs the uint8 pixels, unfiltered")
@@ -233,17 +237,19 @@ class GAILDiscriminator:
                                              self.image, net.pool)
         if self.lookup:
             ids = torch.as_tensor(pairs.obs, dtype=torch.float32).reshape(len(pairs), -1)
-            return torch.cat([ids, action_tensor(pairs, self.n_actions)], dim=1)
+            # The rows' table rows found once for the iteration's minibatches and summary.
+            return IndexedGrids.of(torch.cat([ids, action_tensor(pairs, self.n_actions)], dim=1),
+                                   self.net.lookup)  # type: ignore[arg-type]
         return pairs_tensor(pairs, self.n_actions, self.obs_categories, self.egocentric)
 
-    def _net_all(self, x: torch.Tensor | ImagePairRows) -> torch.Tensor:
+    def _net_all(self, x: torch.Tensor | ImagePairRows | IndexedGrids) -> torch.Tensor:
         """The net on every row of ``x``; image rows in chunks of :data:`IMAGE_CHUNK`."""
         if isinstance(x, ImagePairRows):
             return torch.cat([self.net(x.floats(slice(i, i + IMAGE_CHUNK)))
                               for i in range(0, len(x), IMAGE_CHUNK)])
         return self.net(x)
 
-    def _expert_inputs(self, expert: Pairs) -> torch.Tensor:
+    def _expert_inputs(self, expert: Pairs) -> torch.Tensor | ImagePairRows | IndexedGrids:
         # The loop hands over the same Pairs object while its filter is static: encode
         # those pairs once instead of every iteration.
         if self._expert_cache is None or self._expert_cache[0] is not expert:
