@@ -237,7 +237,7 @@ class GAILDiscriminator:
                                              self.image, net.pool)
         if self.lookup:
             ids = torch.as_tensor(pairs.obs, dtype=torch.float32).reshape(len(pairs), -1)
-            # The rows' table rows found once for the iteration's minibatches and summary.
+            # Their table rows found once for the iteration's minibatches and summary.
             return IndexedGrids.of(torch.cat([ids, action_tensor(pairs, self.n_actions)], dim=1),
                                    self.net.lookup)  # type: ignore[arg-type]
         return pairs_tensor(pairs, self.n_actions, self.obs_categories, self.egocentric)
