@@ -35,6 +35,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cache
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -49,28 +50,27 @@ assert set(AGENT_IDS) == set(range(min(AGENT_IDS), len(OBJECTS))), "agent ids mu
 
 
 @cache
-def _frame_places(shape: tuple[int, int], categories: int
-                  ) -> tuple[torch.Tensor, torch.Tensor]:
+def _frame_places(shape: tuple[int, int], categories: int) -> tuple[np.ndarray, np.ndarray]:
     # (H * W,) each: every cell's place in the (2H - 1, 2W - 1) offset frame, times the
     # number of ids (a row's (offset, id) index is offset * categories + id), and the same
     # shifted by the frame's centre: a cell's offset index from the agent is its centred
     # place - the agent's place. Built once per size, as every step's grids are encoded.
     h, w = shape
-    cell = torch.arange(h * w, dtype=torch.int32)
+    cell = np.arange(h * w, dtype=np.int32)
     place = ((cell // w) * (2 * w - 1) + cell % w) * categories
     centre = ((h - 1) * (2 * w - 1) + (w - 1)) * categories
     return place, place + centre
 
 
 @cache
-def _direction_table(shape: tuple[int, int]) -> torch.Tensor:
+def _direction_table(shape: tuple[int, int]) -> np.ndarray:
     # (agent cell, cell) -> which of the 9 directions (row and column signs) the cell lies
     # in from the agent.
     h, w = shape
-    cell = torch.arange(h * w)
-    dr = torch.sign((cell // w)[None, :] - (cell // w)[:, None]) + 1
-    dc = torch.sign((cell % w)[None, :] - (cell % w)[:, None]) + 1
-    return (dr * 3 + dc).to(torch.int32)
+    cell = np.arange(h * w)
+    dr = np.sign((cell // w)[None, :] - (cell // w)[:, None]) + 1
+    dc = np.sign((cell % w)[None, :] - (cell % w)[:, None]) + 1
+    return (dr * 3 + dc).astype(np.int32)
 
 
 @dataclass
@@ -210,28 +210,29 @@ class EgoLookup(nn.Module):
 
     def indices(self, x: torch.Tensor) -> LookupRows:
         """The table rows each grid of ``x`` adds up (:class:`LookupRows`)."""
-        # int32 throughout: the indices are small, and half the bytes of int64 to move
-        # (this runs for every minibatch and every env step).
-        ids = x.to(torch.int32)
+        # In NumPy: these are a few integer operations per cell, and NumPy's smaller cost
+        # per call made this 2-3x faster than torch at 64-2,048 grids (it runs at every
+        # env step and for every batch). int32 until the end: half the bytes of int64.
+        ids = x.detach().numpy().astype(np.int32)
         # The agent ids are the highest, so a grid's first maximum is its agent's cell.
-        where = ids.argmax(dim=1)
-        # A cell's offset from the agent is (its place) - (the agent's place) + (the
-        # frame's centre), so every cell's row comes from one small table, elementwise.
+        where = ids.argmax(axis=1)
+        # Only the non-empty cells add rows (empty is the reference id): each one's grid
+        # and cell, grid after grid, cell after cell.
+        filled = ids != EMPTY
+        grid, cell = np.nonzero(filled)
+        cid, at = ids[grid, cell], where[grid]
         place, centred = _frame_places(self.grid_shape, self.categories)
-        rows = centred[None, :] - place[where][:, None] + ids
-        filled = ids != EMPTY  # empty cells are the reference: no row
-        counts = filled.sum(dim=1)
-        # Each cell adds a second row: its id in the direction it lies in.
-        coarse = (self.direction_base + _direction_table(self.grid_shape)[where]
-                  * self.categories + ids)
-        # A cell's two rows side by side (selected apart: a mask expanded to both is
-        # several times slower to select with).
-        flat = torch.stack([rows.masked_select(filled), coarse.masked_select(filled)],
-                           dim=1).flatten().long()
-        counts = counts * 2
-        grid = torch.arange(len(ids)).repeat_interleave(counts)
-        return LookupRows(flat, counts.cumsum(0) - counts, self.position_base + where, grid,
-                          counts)
+        # Each cell's two rows side by side: (offset, id), its offset from the agent being
+        # (its place) - (the agent's place) + (the frame's centre), then (direction, id).
+        flat = np.empty(2 * len(grid), np.int64)
+        flat[0::2] = centred[cell] - place[at] + cid
+        flat[1::2] = (self.direction_base + _direction_table(self.grid_shape)[at, cell]
+                      * self.categories + cid)
+        counts = filled.sum(axis=1, dtype=np.int64) * 2
+        return LookupRows(torch.from_numpy(flat), torch.from_numpy(counts.cumsum() - counts),
+                          torch.from_numpy(self.position_base + where.astype(np.int64)),
+                          torch.from_numpy(np.repeat(grid.astype(np.int64), 2)),
+                          torch.from_numpy(counts))
 
     @property
     def rows_key(self) -> tuple:
