@@ -1,8 +1,9 @@
 """Trigonometry that does not depend on the CPU's vector instructions.
 
 NumPy picks its ``sin``, ``cos`` and ``arctan2`` loops by CPU when it is imported: on a
-CPU with AVX-512 they are Intel's SVML, elsewhere the C library's functions, and the two
-differ in the last bit now and then. That is harmless for learning, but CarRacingFast-v0's
+CPU with AVX-512 they can be vector code (Intel's SVML), elsewhere the C library's
+functions (bit for bit, on the AVX2 boxes we checked), and the two differ in the last bit
+now and then. That is harmless for learning, but CarRacingFast-v0's
 shipped demonstrations are rebuilt on the user's machine and checked bit for bit against
 their recipe (:mod:`bcgail.data.recipes`): a frame drawn with SVML's cosine is one grey
 level off here and there, and the rebuild is refused. So the renderer, the track's tiles

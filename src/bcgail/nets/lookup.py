@@ -234,8 +234,8 @@ class EgoLookup(nn.Module):
                       * self.categories + cid)
         counts = filled.sum(axis=1, dtype=np.int64) * 2
         return LookupRows(torch.from_numpy(flat), torch.from_numpy(counts.cumsum() - counts),
-                          torch.from_numpy(self.position_base + where.astype(np.int64)),
-                          torch.from_numpy(np.repeat(grid.astype(np.int64), 2)),
+                          torch.from_numpy(self.position_base + where),
+                          torch.from_numpy(np.repeat(grid, 2)),
                           torch.from_numpy(counts))
 
     @property
