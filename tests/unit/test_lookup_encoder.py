@@ -15,6 +15,7 @@ from bcgail.nets.agent import Agent
 from bcgail.nets.grid import egocentric_shape, recentre
 from bcgail.nets.lookup import EgoLookup, EgoLookupPairNet, IndexedGrids, LookupRows
 from bcgail.nets.mlp import one_hot_float
+from bcgail.nets.row_sums import row_sums_backward
 from bcgail.nets.policy import TorchPolicy
 from bcgail.rewards.gail import gradient_penalty
 from tests.conftest import assert_snapshot_matches
@@ -105,6 +106,28 @@ def test_the_lookups_gradient_is_the_dense_layers() -> None:
     ((lookup_one_hot(layer, x) @ table + layer.bias.detach()) * weights).sum().backward()
     torch.testing.assert_close(layer.table.grad, table.grad)
     torch.testing.assert_close(layer.bias.grad, weights.sum(0))
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_the_compiled_backward_adds_what_index_add_adds_to_the_bit(dtype) -> None:
+    # row_sums' promise: the same additions in the same order as two index_add calls
+    # (which the lookup used before), so runs learn exactly as they did.
+    torch.manual_seed(2)
+    layer = EgoLookup((12, 12), 9, 64)
+    rows = layer.indices(grids(200, 12, seed=4))
+    grad = torch.randn(200, 64, dtype=dtype)
+    expected = torch.zeros(layer.table.shape, dtype=dtype)
+    expected.index_add_(0, rows.flat, grad.index_select(0, rows.grid))
+    expected.index_add_(0, rows.position, grad)
+    got = row_sums_backward(grad, layer.table.shape[0], rows.flat, rows.grid, rows.position)
+    assert got.dtype == dtype and torch.equal(got, expected)
+    # Many grids share rows (every grid has walls), so the order of additions matters.
+    assert len(torch.unique(rows.flat)) < len(rows.flat) // 2
+    # A transposed (non-contiguous) output gradient reads the same numbers.
+    t = grad.T.contiguous().T
+    assert not t.is_contiguous()
+    assert torch.equal(row_sums_backward(t, layer.table.shape[0], rows.flat, rows.grid,
+                                         rows.position), expected)
 
 
 def test_a_grid_with_nothing_in_it_adds_only_its_agent_cell_row() -> None:

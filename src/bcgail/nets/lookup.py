@@ -44,6 +44,7 @@ from torch.autograd.function import once_differentiable
 from bcgail.envs.keydoor import EMPTY, OBJECTS
 from bcgail.nets.grid import AGENT_IDS
 from bcgail.nets.mlp import mlp
+from bcgail.nets.row_sums import row_sums_backward
 
 # EgoLookup finds the agent's cell as the grid's highest id.
 assert set(AGENT_IDS) == set(range(min(AGENT_IDS), len(OBJECTS))), "agent ids must be highest"
@@ -152,9 +153,9 @@ class IndexedGrids:
 
 
 class _LookupSum(torch.autograd.Function):
-    """``table`` rows summed per grid: ``embedding_bag`` forward, and a backward of two
-    ``index_add`` calls, about 3x cheaper than ``embedding_bag``'s own on a 12x12 batch
-    (which was the largest single cost of a bc-gail minibatch)."""
+    """``table`` rows summed per grid: ``embedding_bag`` forward, and a compiled backward
+    (:mod:`bcgail.nets.row_sums`), cheaper than ``embedding_bag``'s own and than
+    ``index_add`` (the backward was the largest single cost of a bc-gail minibatch)."""
 
     @staticmethod
     def forward(ctx, table: torch.Tensor, rows: LookupRows) -> torch.Tensor:  # type: ignore[override]
@@ -168,10 +169,7 @@ class _LookupSum(torch.autograd.Function):
     @once_differentiable  # the gradient penalty differentiates the layers above it only
     def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, None]:  # type: ignore[override]
         rows: LookupRows = ctx.rows
-        table_grad = grad.new_zeros(ctx.shape)
-        table_grad.index_add_(0, rows.flat, grad.index_select(0, rows.grid))
-        table_grad.index_add_(0, rows.position, grad)
-        return table_grad, None
+        return row_sums_backward(grad, ctx.shape[0], rows.flat, rows.grid, rows.position), None
 
 
 class EgoLookup(nn.Module):
