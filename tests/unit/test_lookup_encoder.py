@@ -130,6 +130,30 @@ def test_the_compiled_backward_adds_what_index_add_adds_to_the_bit(dtype) -> Non
                                          rows.position), expected)
 
 
+def test_the_compiled_backward_works_where_numba_cannot_cache(monkeypatch) -> None:
+    # A read-only install and home: Numba refuses cache=True with a RuntimeError, and the
+    # loop is then compiled without a cache, giving the same numbers.
+    import numba
+
+    from bcgail.nets import row_sums
+
+    njit = numba.njit
+
+    def refusing(*args, **kwargs):
+        if kwargs.get("cache"):
+            raise RuntimeError("cannot cache function '_add_rows': no locator available")
+        return njit(*args, **kwargs)
+
+    monkeypatch.setattr(numba, "njit", refusing)
+    row_sums._compiled.cache_clear()
+    try:
+        got = row_sums_backward(torch.ones(2, 3), 4, torch.tensor([0, 3, 3]),
+                                torch.tensor([0, 0, 1]), torch.tensor([1, 2]))
+    finally:
+        row_sums._compiled.cache_clear()
+    assert got.tolist() == [[1.0] * 3, [1.0] * 3, [1.0] * 3, [2.0] * 3]
+
+
 def test_a_grid_with_nothing_in_it_adds_only_its_agent_cell_row() -> None:
     layer = EgoLookup((6, 6), 9, 4)
     x = torch.zeros(2, 36)

@@ -6,8 +6,9 @@ op for that: ``index_add`` needs the gradient gathered once per entry first (a 1
 copy for 512 12x12 grids), and ``embedding_bag``'s own backward sorts the entries. This
 loop reads the gradient in place and adds into the table's gradient in the same order as
 ``index_add`` would (entry after entry, then the agent-cell rows), so the result is the
-same to the bit, in about a third of the time (150 against 485-560 µs for 512 12x12
-grids, 64 wide, on a 2-core AMD EPYC box).
+same to the bit, in about a third of the time in isolation (149-184 against 485-562 µs
+for 512 12x12 grids, 64 wide, on a 2-core AMD EPYC box) and about half inside a bc-gail
+run, where the tables are no longer in cache.
 """
 
 from __future__ import annotations
@@ -39,7 +40,12 @@ def _compiled() -> Callable[..., None]:
     # per machine (into __pycache__, or Numba's user cache where that is read-only).
     import numba
 
-    return numba.njit(cache=True, nogil=True)(_add_rows)
+    try:
+        return numba.njit(cache=True, nogil=True)(_add_rows)
+    except RuntimeError:
+        # Numba refuses caching when it finds no writable place for it (a read-only
+        # install and home): the same code, compiled once per process instead.
+        return numba.njit(nogil=True)(_add_rows)
 
 
 def row_sums_backward(grad: torch.Tensor, rows: int, flat: torch.Tensor, grid: torch.Tensor,
