@@ -159,7 +159,7 @@ class _LookupSum(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, table: torch.Tensor, rows: LookupRows) -> torch.Tensor:  # type: ignore[override]
-        ctx.rows, ctx.shape = rows, table.shape
+        ctx.rows, ctx.table_rows = rows, table.shape[0]
         # One bag per grid (its non-empty cells; a grid of empty cells has an empty bag,
         # which sums to 0), plus the row of the agent's cell.
         bags = F.embedding_bag(rows.flat, table, rows.starts, mode="sum")
@@ -169,7 +169,7 @@ class _LookupSum(torch.autograd.Function):
     @once_differentiable  # the gradient penalty differentiates the layers above it only
     def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, None]:  # type: ignore[override]
         rows: LookupRows = ctx.rows
-        return row_sums_backward(grad, ctx.shape[0], rows.flat, rows.grid, rows.position), None
+        return row_sums_backward(grad, ctx.table_rows, rows.flat, rows.grid, rows.position), None
 
 
 class EgoLookup(nn.Module):

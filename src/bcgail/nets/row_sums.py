@@ -49,12 +49,12 @@ def _compiled() -> Callable[..., None]:
         return numba.njit(nogil=True)(_add_rows)
 
 
-def row_sums_backward(grad: torch.Tensor, rows: int, flat: torch.Tensor, grid: torch.Tensor,
-                      position: torch.Tensor) -> torch.Tensor:
-    """The gradient of a ``(rows, width)`` table whose rows ``flat`` were summed into the
+def row_sums_backward(grad: torch.Tensor, table_rows: int, flat: torch.Tensor,
+                      grid: torch.Tensor, position: torch.Tensor) -> torch.Tensor:
+    """The gradient of a ``(table_rows, width)`` table whose rows ``flat`` were summed into the
     outputs ``grid`` (one entry each) and whose rows ``position`` were added one per
     output, given the outputs' gradient ``grad`` (``(outputs, width)``)."""
     g = grad.detach().contiguous()
-    out = torch.zeros((rows, g.shape[1]), dtype=g.dtype)
+    out = torch.zeros((table_rows, g.shape[1]), dtype=g.dtype)
     _compiled()(out.numpy(), flat.numpy(), grid.numpy(), position.numpy(), g.numpy())
     return out
