@@ -71,13 +71,14 @@ def test_keydoor_lite_runs_are_prefixes_of_the_keydoor_runs() -> None:
     assert full.keys() == lite.keys() and len(full) == 45
     # The reference task, with its shipped demonstrations.
     assert {c.env for c in full.values()} == {f"KeyDoorRef-{n}x{n}-v0" for n in (8, 10, 12)}
-    horizons = {"KeyDoorRef-8x8-v0": 2_000_000, "KeyDoorRef-10x10-v0": 10_000_000,
-                "KeyDoorRef-12x12-v0": 30_000_000}
+    horizons = {"KeyDoorRef-10x10-v0": 10_000_000, "KeyDoorRef-12x12-v0": 30_000_000}
     for key, config in full.items():
-        # Every full run decays its learning rate over its size's budget, so a run cut
-        # short (the imitation methods' 2M) is the prefix of that budget's run.
+        # At 10x10 and 12x12 every full run decays its learning rate over its size's
+        # budget, so a run cut short (the imitation methods' 2M) is the prefix of that
+        # budget's run. At 8x8 REINFORCE gets 5M, the others 2M, each over its own.
         horizon = config.lr_horizon or config.steps
-        assert horizon == horizons[config.env]
+        assert horizon == horizons.get(config.env, 5_000_000 if config.algo == "reinforce"
+                                       else 2_000_000)
         assert config.steps == (horizon if config.algo == "reinforce" else 2_000_000)
         assert lite[key].steps == 400_000 and lite[key].lr_horizon == horizon
         assert dataclasses.replace(lite[key], steps=config.steps,
