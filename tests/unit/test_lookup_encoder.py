@@ -130,28 +130,34 @@ def test_the_compiled_backward_adds_what_index_add_adds_to_the_bit(dtype) -> Non
                                          rows.position), expected)
 
 
-def test_the_compiled_backward_works_where_numba_cannot_cache(monkeypatch) -> None:
+def test_the_compiled_loops_work_where_numba_cannot_cache(monkeypatch) -> None:
     # A read-only install and home: Numba refuses cache=True with a RuntimeError, and the
-    # loop is then compiled without a cache, giving the same numbers.
+    # loops are then compiled without a cache, giving the same numbers.
+    import importlib
+
     import numba
 
-    from bcgail.nets import row_sums
+    from bcgail.nets import kernels
 
     njit = numba.njit
 
     def refusing(*args, **kwargs):
         if kwargs.get("cache"):
-            raise RuntimeError("cannot cache function '_add_rows': no locator available")
+            raise RuntimeError("cannot cache function 'add_rows': no locator available")
         return njit(*args, **kwargs)
 
     monkeypatch.setattr(numba, "njit", refusing)
-    row_sums._compiled.cache_clear()
     try:
+        importlib.reload(kernels)
         got = row_sums_backward(torch.ones(2, 3), 4, torch.tensor([0, 3, 3]),
                                 torch.tensor([0, 0, 1]), torch.tensor([1, 2]))
+        x = np.array([[0.5, -2.0]], np.float32)
+        kernels.tanh_into(x, x)
     finally:
-        row_sums._compiled.cache_clear()
+        monkeypatch.undo()
+        importlib.reload(kernels)
     assert got.tolist() == [[1.0] * 3, [1.0] * 3, [1.0] * 3, [2.0] * 3]
+    np.testing.assert_allclose(x, np.tanh([[0.5, -2.0]]), rtol=1e-6)
 
 
 def test_a_grid_with_nothing_in_it_adds_only_its_agent_cell_row() -> None:

@@ -42,6 +42,7 @@ from torch import nn
 from torch.autograd.function import once_differentiable
 
 from bcgail.envs.keydoor import EMPTY, OBJECTS
+from bcgail.nets import fast_tanh
 from bcgail.nets.grid import AGENT_IDS
 from bcgail.nets.mlp import mlp
 from bcgail.nets.row_sums import row_sums_backward
@@ -261,7 +262,23 @@ class EgoLookup(nn.Module):
     def gram(self) -> torch.Tensor:
         """``W' W`` over the table (``(width, width)``): ``g' gram g`` is the squared
         norm of the layer's input gradient for an output gradient ``g``."""
-        return self.table.T @ self.table
+        return _Gram.apply(self.table)
+
+
+class _Gram(torch.autograd.Function):
+    """``W' W``, with its gradient ``W (dG + dG')`` taken as one product, where autograd
+    takes two (about 0.5 ms each for the 4,986 x 64 table of a 12x12 grid, in every
+    critic step)."""
+
+    @staticmethod
+    def forward(ctx, table: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
+        ctx.save_for_backward(table)
+        return table.t().mm(table)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
+        (table,) = ctx.saved_tensors
+        return table.mm(grad + grad.t())
 
 
 class EgoFeatures(nn.Module):
@@ -303,7 +320,9 @@ class EgoLookupPairNet(nn.Module):
                  hidden: int) -> None:
         super().__init__()
         self.lookup = EgoLookup(shape, categories, hidden, orthogonal_gain=2 ** 0.5)
-        self.rest = mlp([hidden, hidden, act_dim])
+        # The compiled tanh (:mod:`bcgail.nets.fast_tanh`) in every layer: a critic step
+        # runs six on 256 x 64 batches and differentiates the penalty's two twice.
+        self.rest = mlp([hidden, hidden, act_dim], activation=fast_tanh.Tanh)
         self.state_dim = self.lookup.cells
 
     def _split(self, x: torch.Tensor | IndexedGrids) -> tuple[torch.Tensor, torch.Tensor]:
@@ -313,11 +332,11 @@ class EgoLookupPairNet(nn.Module):
 
     def _logits(self, pre: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         # d(s, a) from the lookup's output for s and the (one-hot or mixed) action row.
-        return (self.rest(torch.tanh(pre)) * actions).sum(dim=1, keepdim=True)
+        return (self.rest(fast_tanh.tanh(pre)) * actions).sum(dim=1, keepdim=True)
 
     def scores(self, x: torch.Tensor) -> torch.Tensor:
         """``(batch, act_dim)``: every action's value in each row's state."""
-        return self.rest(torch.tanh(self._split(x)[0]))
+        return self.rest(fast_tanh.tanh(self._split(x)[0]))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self._logits(*self._split(x))
@@ -340,7 +359,7 @@ class EgoLookupPairNet(nn.Module):
     def _penalty(self, pre_e: torch.Tensor, a_e: torch.Tensor, pre_p: torch.Tensor,
                  a_p: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         pre = u * pre_e + (1 - u) * pre_p
-        scores = self.rest(torch.tanh(pre))
+        scores = self.rest(fast_tanh.tanh(pre))
         actions = u * a_e + (1 - u) * a_p
         (g,) = torch.autograd.grad((scores * actions).sum(), pre, create_graph=True)
         state_sq = ((g @ self.lookup.gram()) * g).sum(dim=1)

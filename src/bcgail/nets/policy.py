@@ -17,9 +17,11 @@ from torch import nn
 from torch.distributions import Categorical, Normal
 
 from bcgail.config import ENCODERS
+from bcgail.nets import lookup_mlp
 from bcgail.nets.cnn import CNN_SIZES, ImageEncoder
 from bcgail.nets.grid import GridConv, PairedGridConv
 from bcgail.nets.lookup import EgoFeatures, IndexedGrids
+from bcgail.nets.lookup_mlp import LookupNet
 from bcgail.nets.mlp import OneHot, mlp, numpy_forward, numpy_layers, one_hot_numpy
 
 LOG_2PI = math.log(2 * math.pi)
@@ -162,7 +164,13 @@ class ActorCritic(nn.Module):
         """(log-probability of ``actions``, entropy, value) per row, what
         :meth:`log_prob_entropy` and :meth:`value` give; the shared CNN of image nets
         runs once for both (it is most of a minibatch's cost), and so do the lookups'
-        row indices."""
+        row indices (through :mod:`bcgail.nets.lookup_mlp` where :meth:`lookup_nets`
+        gives the nets)."""
+        nets = self.lookup_nets()
+        if nets is not None:
+            rows = self.encode.lookup.rows_of(obs)  # type: ignore[union-attr]
+            logp, entropy = lookup_mlp.log_prob_entropy(nets[0], rows, actions)
+            return logp, entropy, lookup_mlp.value(nets[1], rows)
         if self.encoder == "ego-mlp":
             features, value_features = self.ego_features(obs)
             logp, entropy = self._log_prob_entropy_of(self._distribution_at(features),
@@ -173,6 +181,22 @@ class ActorCritic(nn.Module):
         features = self.encode(obs)
         logp, entropy = self._log_prob_entropy_of(self._distribution_at(features), actions)
         return logp, entropy, self.critic(features).squeeze(-1)
+
+    def lookup_nets(self) -> tuple[LookupNet, LookupNet] | None:
+        """(policy, value) as :class:`LookupNet` for a discrete ``ego-mlp`` net with
+        separate policy and value nets (the grid world's default), else None.
+
+        :meth:`evaluate`, :meth:`log_prob_entropy` and :meth:`value` then compute through
+        :mod:`bcgail.nets.lookup_mlp` (each net one autograd node, 1.3-1.6x faster per
+        minibatch); :meth:`distribution` keeps the autograd ops, the same values up to
+        float32 rounding.
+        """
+        if self.encoder != "ego-mlp" or self.shared or not self.discrete:
+            return None
+        assert isinstance(self.encode, EgoFeatures) and isinstance(self.value_encode,
+                                                                    EgoFeatures)
+        return LookupNet.of(self.encode, self.actor), LookupNet.of(self.value_encode,
+                                                                    self.critic)
 
     def ego_features(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(policy features, value features) of an ``ego-mlp`` net: both lookups read the
@@ -205,6 +229,10 @@ class ActorCritic(nn.Module):
     def log_prob_entropy(self, obs: torch.Tensor, actions: torch.Tensor
                          ) -> tuple[torch.Tensor, torch.Tensor]:
         """Log-probability of ``actions`` and the entropy, one value per row."""
+        nets = self.lookup_nets()
+        if nets is not None:
+            rows = self.encode.lookup.rows_of(obs)  # type: ignore[union-attr]
+            return lookup_mlp.log_prob_entropy(nets[0], rows, actions)
         return self._log_prob_entropy_of(self.distribution(obs), actions)
 
     def _log_prob_entropy_of(self, dist: Normal | Categorical, actions: torch.Tensor
@@ -215,6 +243,9 @@ class ActorCritic(nn.Module):
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         """State value, one per row."""
+        nets = self.lookup_nets()
+        if nets is not None:
+            return lookup_mlp.value(nets[1], self.encode.lookup.rows_of(obs))  # type: ignore[union-attr]
         return self.critic(self.value_encode(obs)).squeeze(-1)
 
     def snapshot(self) -> NumpyPolicy | TorchPolicy:
@@ -305,6 +336,12 @@ class TorchPolicy:
         """(action, logp, value) for a batch: what :meth:`act` then :meth:`value` give,
         with both encoders in one pass when they are separate."""
         x = torch.as_tensor(obs)
+        nets = self.net.lookup_nets()
+        if nets is not None:  # the numbers evaluate() will compute at these weights
+            rows = self.net.encode.lookup.rows_of(x)  # type: ignore[union-attr]
+            out = lookup_mlp.output(nets[0], rows).numpy()
+            action, logp = sample_actions(out, self.log_std, self.discrete, rng, False)
+            return action, logp, lookup_mlp.output(nets[1], rows)[:, 0].numpy()
         if self.net.encoder == "ego-mlp":
             features_pi, features_v = self.net.ego_features(x)
         elif self.paired is None:
@@ -319,7 +356,12 @@ class TorchPolicy:
     def act(self, obs: np.ndarray, rng: np.random.Generator, deterministic: bool = False
             ) -> tuple[np.ndarray, np.ndarray]:
         """Sample actions for a batch of normalised observations; return (action, logp)."""
-        out = self.net.actor(self.net.encode(torch.as_tensor(obs))).numpy()
+        x = torch.as_tensor(obs)
+        nets = self.net.lookup_nets()
+        if nets is not None:
+            out = lookup_mlp.output(nets[0], self.net.encode.lookup.rows_of(x)).numpy()  # type: ignore[union-attr]
+        else:
+            out = self.net.actor(self.net.encode(x)).numpy()
         return sample_actions(out, self.log_std, self.discrete, rng, deterministic)
 
     @torch.no_grad()

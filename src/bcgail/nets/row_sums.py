@@ -4,49 +4,19 @@ compiled by Numba.
 Each grid's output gradient is added to every row that grid summed. torch has no single
 op for that: ``index_add`` needs the gradient gathered once per entry first (a 15k x 64
 copy for 512 12x12 grids), and ``embedding_bag``'s own backward sorts the entries. This
-loop reads the gradient in place and adds into the table's gradient in the same order as
-``index_add`` would (entry after entry, then the agent-cell rows), so the result is the
-same to the bit, in about a third of the time in isolation (149-184 against 485-562 µs
-for 512 12x12 grids, 64 wide, on a 2-core AMD EPYC box). Inside a bc-gail run, where the
-tables are no longer in cache, a call takes about 455 µs, and the 12x12 update phase is
-16-20 % shorter than with ``index_add`` (README, "Benchmarks").
+loop (:func:`bcgail.nets.kernels.add_rows`) reads the gradient in place and adds into the
+table's gradient in the same order as ``index_add`` would (entry after entry, then the
+agent-cell rows), so the result is the same to the bit, in about a third of the time in
+isolation (149-184 against 485-562 µs for 512 12x12 grids, 64 wide, on a 2-core AMD EPYC
+box). Inside a bc-gail run, where the tables are no longer in cache, a call takes about
+455 µs, and the 12x12 update phase is 16-20 % shorter than with ``index_add`` (README,
+"Benchmarks"). The policy's and value's lookups have their own backward
+(:mod:`bcgail.nets.lookup_mlp`); this one is the critic's.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from functools import cache
-
-import numpy as np
 import torch
-
-
-def _add_rows(out: np.ndarray, flat: np.ndarray, grid: np.ndarray, position: np.ndarray,
-              grad: np.ndarray) -> None:
-    width = grad.shape[1]
-    for j in range(flat.shape[0]):
-        row, source = flat[j], grid[j]
-        for k in range(width):
-            out[row, k] += grad[source, k]
-    for source in range(position.shape[0]):
-        row = position[source]
-        for k in range(width):
-            out[row, k] += grad[source, k]
-
-
-@cache
-def _compiled() -> Callable[..., None]:
-    # Numba is imported on first use: importing it costs about 0.3 s, which runs that
-    # never train a lookup (MuJoCo, CarRacing) need not pay. cache=True: compiled once
-    # per machine (into __pycache__, or Numba's user cache where that is read-only).
-    import numba
-
-    try:
-        return numba.njit(cache=True, nogil=True)(_add_rows)
-    except RuntimeError:
-        # Numba refuses caching when it finds no writable place for it (a read-only
-        # install and home): the same code, compiled once per process instead.
-        return numba.njit(nogil=True)(_add_rows)
 
 
 def row_sums_backward(grad: torch.Tensor, table_rows: int, flat: torch.Tensor,
@@ -56,5 +26,7 @@ def row_sums_backward(grad: torch.Tensor, table_rows: int, flat: torch.Tensor,
     output, given the outputs' gradient ``grad`` (``(outputs, width)``)."""
     g = grad.detach().contiguous()
     out = torch.zeros((table_rows, g.shape[1]), dtype=g.dtype)
-    _compiled()(out.numpy(), flat.numpy(), grid.numpy(), position.numpy(), g.numpy())
+    from bcgail.nets import kernels  # Numba, imported on first use
+
+    kernels.add_rows(out.numpy(), flat.numpy(), grid.numpy(), position.numpy(), g.numpy())
     return out

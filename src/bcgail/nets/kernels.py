@@ -1,0 +1,178 @@
+"""The compiled loops of the ``ego-mlp`` nets (Numba), over float32 NumPy arrays.
+
+The lookup nets of the Key-Door grid (:mod:`bcgail.nets.lookup`) spend their time in
+small steps that torch runs as many separate ops: a sum of table rows per grid, a tanh, a
+softmax over a few actions, and their gradients. Here each is one loop over the batch.
+This module imports Numba (about 0.3 s), so the torch-side modules import it on first
+use: runs that never train a lookup (MuJoCo, CarRacing) do not pay for it. Each loop is
+compiled once per machine (``cache=True``), or once per process where Numba finds no
+writable place for its cache.
+
+:func:`tanh` is not libm's: a rational approximation (the odd polynomial of degree 13
+over one of degree 6 that Eigen and XLA use for float32), within 7 ulp of the exact value
+(torch's own is within 1), and about 6x cheaper than torch's for a 512 x 64 batch (16
+against 105 µs on a 2-core AMD EPYC box), because it vectorises.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numba
+import numpy as np
+
+F32 = np.float32
+# Beyond this |x|, tanh(x) rounds to +-1 in float32; the approximation is clamped there.
+TANH_CLAMP = F32(7.90531110763549805)
+
+
+def _jit(**options) -> Callable[[Callable], Callable]:
+    # error_model="numpy": a division by zero gives inf as in NumPy instead of a check
+    # per element, which would stop the loops from vectorising.
+    def decorate(fn: Callable) -> Callable:
+        try:
+            return numba.njit(cache=True, nogil=True, error_model="numpy", **options)(fn)
+        except RuntimeError:
+            # Numba refuses caching when it finds no writable place for it (a read-only
+            # install and home): the same code, compiled once per process instead.
+            return numba.njit(nogil=True, error_model="numpy", **options)(fn)
+    return decorate
+
+
+@_jit(inline="always")
+def tanh(x: float) -> float:
+    """tanh of one float32, by the rational approximation (module docstring); NaN stays
+    NaN."""
+    # Two comparisons rather than min/max: NaN fails both and goes through as NaN, so a
+    # broken net is still seen as one.
+    if x > TANH_CLAMP:
+        x = TANH_CLAMP
+    elif x < -TANH_CLAMP:
+        x = -TANH_CLAMP
+    x2 = x * x
+    p = x2 * F32(-2.76076847742355e-16) + F32(2.00018790482477e-13)
+    p = x2 * p + F32(-8.60467152213735e-11)
+    p = x2 * p + F32(5.12229709037114e-08)
+    p = x2 * p + F32(1.48572235717979e-05)
+    p = x2 * p + F32(6.37261928875436e-04)
+    p = x2 * p + F32(4.89352455891786e-03)
+    q = x2 * F32(1.19825839466702e-06) + F32(1.18534705686654e-04)
+    q = x2 * q + F32(2.26843463243900e-03)
+    q = x2 * q + F32(4.89352518554385e-03)
+    return x * p / q
+
+
+@_jit()
+def tanh_into(x: np.ndarray, out: np.ndarray) -> None:
+    """``out = tanh(x)`` for C-contiguous arrays of one shape (``out`` may be ``x``)."""
+    src, dst = x.reshape(-1), out.reshape(-1)
+    for i in range(src.shape[0]):
+        dst[i] = tanh(src[i])
+
+
+@_jit()
+def add_rows(out: np.ndarray, flat: np.ndarray, grid: np.ndarray, position: np.ndarray,
+             grad: np.ndarray) -> None:
+    """``out[flat[j]] += grad[grid[j]]`` for every entry j in order, then
+    ``out[position[g]] += grad[g]`` for every output g: the order of two ``index_add``
+    calls, so the same sums to the bit."""
+    width = grad.shape[1]
+    for j in range(flat.shape[0]):
+        row, source = flat[j], grid[j]
+        for k in range(width):
+            out[row, k] += grad[source, k]
+    for source in range(position.shape[0]):
+        row = position[source]
+        for k in range(width):
+            out[row, k] += grad[source, k]
+
+
+@_jit()
+def lookup_tanh(table: np.ndarray, bias: np.ndarray, flat: np.ndarray, starts: np.ndarray,
+                counts: np.ndarray, position: np.ndarray, out: np.ndarray) -> None:
+    """``out[g] = tanh(sum of table[flat[starts[g]:starts[g] + counts[g]]]
+    + table[position[g]] + bias)``: a lookup layer and its tanh, one grid at a time."""
+    n, width = out.shape
+    acc = np.empty(width, np.float32)
+    for g in range(n):
+        acc[:] = 0
+        start = starts[g]
+        for j in range(start, start + counts[g]):
+            row = flat[j]
+            for k in range(width):
+                acc[k] += table[row, k]
+        row = position[g]
+        for k in range(width):
+            out[g, k] = tanh(acc[k] + table[row, k] + bias[k])
+
+
+@_jit()
+def lookup_tanh_backward(grad: np.ndarray, out: np.ndarray, flat: np.ndarray,
+                         starts: np.ndarray, counts: np.ndarray, position: np.ndarray,
+                         table_grad: np.ndarray, bias_grad: np.ndarray) -> None:
+    """Backward of :func:`lookup_tanh` from its outputs ``out`` and their gradient
+    ``grad``: adds into ``table_grad`` (zeros, or a gradient to add to) and sets
+    ``bias_grad``."""
+    n, width = grad.shape
+    pre = np.empty(width, np.float32)
+    bias_grad[:] = 0
+    for g in range(n):
+        for k in range(width):
+            y = out[g, k]
+            pre[k] = grad[g, k] * (F32(1) - y * y)
+            bias_grad[k] += pre[k]
+        start = starts[g]
+        for j in range(start, start + counts[g]):
+            row = flat[j]
+            for k in range(width):
+                table_grad[row, k] += pre[k]
+        row = position[g]
+        for k in range(width):
+            table_grad[row, k] += pre[k]
+
+
+@_jit()
+def categorical_terms(logits: np.ndarray, actions: np.ndarray, logp: np.ndarray,
+                      entropy: np.ndarray) -> None:
+    """Per row of ``logits``: ``logp`` the log-probability of ``actions`` under the
+    softmax, ``entropy`` the softmax's entropy."""
+    n, m = logits.shape
+    for i in range(n):
+        top = logits[i, 0]
+        for j in range(1, m):
+            top = max(top, logits[i, j])
+        total = F32(0)
+        for j in range(m):
+            total += np.exp(logits[i, j] - top)
+        log_total = np.log(total) + top
+        h = F32(0)
+        for j in range(m):
+            ls = logits[i, j] - log_total
+            h -= np.exp(ls) * ls
+        logp[i] = logits[i, actions[i]] - log_total
+        entropy[i] = h
+
+
+@_jit()
+def categorical_backward(logits: np.ndarray, actions: np.ndarray, logp_grad: np.ndarray,
+                         entropy_grad: np.ndarray, grad: np.ndarray) -> None:
+    """The logits' gradient ``grad`` from those of :func:`categorical_terms`' outputs:
+    ``dlogp (1[a = j] - p_j) - dH p_j (log p_j + H)`` per row."""
+    n, m = logits.shape
+    ls = np.empty(m, np.float32)
+    for i in range(n):
+        top = logits[i, 0]
+        for j in range(1, m):
+            top = max(top, logits[i, j])
+        total = F32(0)
+        for j in range(m):
+            total += np.exp(logits[i, j] - top)
+        log_total = np.log(total) + top
+        h = F32(0)
+        for j in range(m):
+            ls[j] = logits[i, j] - log_total
+            h -= np.exp(ls[j]) * ls[j]
+        for j in range(m):
+            p = np.exp(ls[j])
+            grad[i, j] = -logp_grad[i] * p - entropy_grad[i] * p * (ls[j] + h)
+        grad[i, actions[i]] += logp_grad[i]
