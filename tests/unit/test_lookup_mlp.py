@@ -151,3 +151,11 @@ def test_the_tables_gram_has_autograds_gradient() -> None:
     torch.testing.assert_close(layer.gram(), table.T @ table)
     ((g @ (table.T @ table)) * g).sum().backward()
     torch.testing.assert_close(layer.table.grad, table.grad, rtol=1e-5, atol=1e-5)
+
+
+def test_an_action_outside_the_policys_range_is_refused() -> None:
+    ac = ActorCritic(64, 6, discrete=True, categories=9, encoder="ego-mlp", grid=(8, 8))
+    x = grids(4, 8)
+    for bad in (6, -1):
+        with pytest.raises(IndexError, match="outside the policy's range"):
+            ac.log_prob_entropy(x, torch.tensor([0, 1, bad, 2]))

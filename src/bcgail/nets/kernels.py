@@ -138,6 +138,10 @@ def categorical_terms(logits: np.ndarray, actions: np.ndarray, logp: np.ndarray,
     softmax, ``entropy`` the softmax's entropy."""
     n, m = logits.shape
     for i in range(n):
+        # Numba does not check indices: an action outside the logits would read memory
+        # that is not theirs. (categorical_backward reads the same, checked, actions.)
+        if actions[i] < 0 or actions[i] >= m:
+            raise IndexError("an action is outside the policy's range of actions")
         top = logits[i, 0]
         for j in range(1, m):
             top = max(top, logits[i, j])
