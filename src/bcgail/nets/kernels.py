@@ -1,4 +1,5 @@
-"""The compiled loops of the ``ego-mlp`` nets (Numba), over float32 NumPy arrays.
+"""The compiled loops of the ``ego-mlp`` nets (Numba), over NumPy arrays: float32, the
+nets' dtype (:func:`add_rows` also float64).
 
 The lookup nets of the Key-Door grid (:mod:`bcgail.nets.lookup`) spend their time in
 small steps that torch runs as many separate ops: a sum of table rows per grid, a tanh, a
