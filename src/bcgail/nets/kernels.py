@@ -132,30 +132,37 @@ def lookup_tanh_backward(grad: np.ndarray, out: np.ndarray, flat: np.ndarray,
             table_grad[row, k] += pre[k]
 
 
+@_jit(inline="always")
+def _log_softmax(row: np.ndarray, out: np.ndarray) -> float:
+    """``out = log softmax(row)``; returns the softmax's entropy."""
+    top = row[0]
+    for j in range(1, row.shape[0]):
+        top = max(top, row[j])
+    total = F32(0)
+    for j in range(row.shape[0]):
+        total += np.exp(row[j] - top)
+    log_total = np.log(total) + top
+    h = F32(0)
+    for j in range(row.shape[0]):
+        out[j] = row[j] - log_total
+        h -= np.exp(out[j]) * out[j]
+    return h
+
+
 @_jit()
 def categorical_terms(logits: np.ndarray, actions: np.ndarray, logp: np.ndarray,
                       entropy: np.ndarray) -> None:
     """Per row of ``logits``: ``logp`` the log-probability of ``actions`` under the
     softmax, ``entropy`` the softmax's entropy."""
     n, m = logits.shape
+    ls = np.empty(m, np.float32)
     for i in range(n):
         # Numba does not check indices: an action outside the logits would read memory
         # that is not theirs. (categorical_backward reads the same, checked, actions.)
         if actions[i] < 0 or actions[i] >= m:
             raise IndexError("an action is outside the policy's range of actions")
-        top = logits[i, 0]
-        for j in range(1, m):
-            top = max(top, logits[i, j])
-        total = F32(0)
-        for j in range(m):
-            total += np.exp(logits[i, j] - top)
-        log_total = np.log(total) + top
-        h = F32(0)
-        for j in range(m):
-            ls = logits[i, j] - log_total
-            h -= np.exp(ls) * ls
-        logp[i] = logits[i, actions[i]] - log_total
-        entropy[i] = h
+        entropy[i] = _log_softmax(logits[i], ls)
+        logp[i] = ls[actions[i]]
 
 
 @_jit()
@@ -166,17 +173,7 @@ def categorical_backward(logits: np.ndarray, actions: np.ndarray, logp_grad: np.
     n, m = logits.shape
     ls = np.empty(m, np.float32)
     for i in range(n):
-        top = logits[i, 0]
-        for j in range(1, m):
-            top = max(top, logits[i, j])
-        total = F32(0)
-        for j in range(m):
-            total += np.exp(logits[i, j] - top)
-        log_total = np.log(total) + top
-        h = F32(0)
-        for j in range(m):
-            ls[j] = logits[i, j] - log_total
-            h -= np.exp(ls[j]) * ls[j]
+        h = _log_softmax(logits[i], ls)
         for j in range(m):
             p = np.exp(ls[j])
             grad[i, j] = -logp_grad[i] * p - entropy_grad[i] * p * (ls[j] + h)

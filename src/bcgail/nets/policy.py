@@ -154,6 +154,9 @@ class ActorCritic(nn.Module):
             self.critic = mlp([*sizes, 1], out_gain=1.0)
         if not discrete:
             self.log_std = nn.Parameter(torch.zeros(act_dim))
+        # The written-out path's view of the nets, found once: the modules never change
+        # after construction, and evaluate() and the rollouts ask for it every call.
+        self._lookup_nets = self._find_lookup_nets()
 
     def distribution(self, obs: torch.Tensor) -> Normal | Categorical:
         """The action distribution at ``obs``."""
@@ -191,6 +194,9 @@ class ActorCritic(nn.Module):
         minibatch); :meth:`distribution` keeps the autograd ops, the same values up to
         float32 rounding.
         """
+        return self._lookup_nets
+
+    def _find_lookup_nets(self) -> tuple[LookupNet, LookupNet] | None:
         if self.encoder != "ego-mlp" or self.shared or not self.discrete:
             return None
         assert isinstance(self.encode, EgoFeatures) and isinstance(self.value_encode,
