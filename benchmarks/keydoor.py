@@ -10,7 +10,11 @@ step (auto-reset included). Training runs use the grid's defaults; ``METHOD/hsp`
 the method under the reference learner preset (``preset="hsp"``: one update per 8,192
 steps). Each training run is printed beside the env-only rate of the same number of
 batched envs, measured just before it (the machine's load changes over a run, so the
-ratio is the number to compare between machines).
+ratio is the number to compare between machines). "training" counts the whole run,
+"steady" its second half (without the first iteration's one-off costs: loading the
+compiled loops, forking a parallel critic). ``/KEY=VALUE`` sets any config field, e.g.
+``bc-gail/disc_reward_timing=before/parallel_critic=true`` for the critic in a second
+process.
 """
 
 from __future__ import annotations
@@ -81,15 +85,24 @@ def training_rate(algo: str, size: int, steps: int, **overrides: object) -> dict
     steady = rows[len(rows) // 2:]
     per_iter = {k: float(np.median([r[k] for r in steady]))
                 for k in ("time_collect", "time_reward", "time_update")}
+    # The second half's rate: without the first iterations' one-off costs (loading the
+    # compiled loops, starting a critic's process), which a long run does not notice.
+    second = rows[len(rows) // 2 - 1:]
+    steady_rate = ((second[-1]["env_steps"] - second[0]["env_steps"])
+                   / (second[-1]["wall_time"] - second[0]["wall_time"]))
     return {"steps_per_s": rows[-1]["env_steps"] / rows[-1]["wall_time"],
+            "steady_steps_per_s": steady_rate,
             "n_envs": config.n_envs, "batch": config.batch_size, **per_iter}
 
 
 def _setting(part: str) -> tuple[str, object]:
-    """``hsp`` -> ("preset", "hsp"); ``key=value`` -> (key, value as int, float or str)."""
+    """``hsp`` -> ("preset", "hsp"); ``key=value`` -> (key, value as bool (true or
+    false), int, float or str)."""
     if "=" not in part:
         return "preset", part
     key, value = part.split("=", 1)
+    if value.lower() in ("true", "false"):
+        return key, value.lower() == "true"
     for kind in (int, float):
         try:
             return key, kind(value)
@@ -123,8 +136,8 @@ def main() -> None:
         print(f"A* expert: {eps:,.0f} episodes/s ({sps:,.0f} steps/s, planning included)")
     print(f"Training, {args.train_steps:,} steps each (env only: the same number of batched "
           "envs, random actions; seconds per iteration: collect / reward / update)")
-    print(f"  {'method':<14}{'envs':>5}{'env only':>11}{'training':>10}{'ratio':>7}"
-          "   per iteration")
+    print(f"  {'method':<14}{'envs':>5}{'env only':>11}{'training':>10}{'steady':>9}"
+          f"{'ratio':>7}   per iteration")
     for name in args.methods.split(","):
         algo, *parts = name.split("/")
         extra = dict(_setting(p) for p in parts)
@@ -135,6 +148,7 @@ def main() -> None:
         env_only = batched_rate(args.size, n_envs, args.steps)
         r = training_rate(algo, args.size, args.train_steps, **extra)
         print(f"  {name:<14}{n_envs:>5}{env_only:>11,.0f}{r['steps_per_s']:>10,.0f}"
+              f"{r['steady_steps_per_s']:>9,.0f}"
               f"{r['steps_per_s'] / env_only:>7.3f}   {r['time_collect']:.3f} / "
               f"{r['time_reward']:.3f} / {r['time_update']:.3f} s per {r['batch']:,} steps",
               flush=True)

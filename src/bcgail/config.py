@@ -184,6 +184,10 @@ class TrainConfig:
     # down on exactly the pairs it then scores penalises whatever the policy did, which on
     # the grid world drove the policy to uniform actions
     disc_reward_timing: str = "after"
+    # with disc_reward_timing="before": the critic's update on a rollout runs in a second
+    # process while this one updates the policy and collects the next rollout (two cores
+    # busy; bcgail.rewards.background)
+    parallel_critic: bool = False
     # the discriminator / critic trains on the policy pairs of this many latest rollouts
     # (1: only the current one, the authors' code); more smooths the adversary that the
     # policy chases
@@ -376,6 +380,10 @@ class TrainConfig:
                                              or self.disc_action_input != "head"):
             raise UserError("--set critic_action_negatives needs --critic wasserstein and "
                             "--set disc_action_input=head")
+        if self.parallel_critic and self.disc_reward_timing != "before":
+            raise UserError("--set parallel_critic=true trains the critic while the policy "
+                            "learns from the rollout it has scored, so it needs --set "
+                            "disc_reward_timing=before")
         if self.critic == "potential" and self.disc_action_input == "head":
             raise UserError("--critic potential reads the state alone; drop --set "
                             "disc_action_input=head")

@@ -3,6 +3,7 @@ composition, run it, save the policy and evaluate it."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import json
@@ -36,6 +37,7 @@ from bcgail.locks import LOCK_FILE, lock_dir, release_dir
 from bcgail.metrics import BC_COLUMNS, MetricsLogger, truncate_metrics
 from bcgail.nets.agent import Agent
 from bcgail.nets.policy import grid_shape, image_shape, obs_categories, space_dims
+from bcgail.rewards.background import BackgroundRewardModel
 from bcgail.rewards.base import EnvReward, Pairs
 from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
 from bcgail.rewards.log_d import LogDReward
@@ -140,6 +142,12 @@ def prepare(config: TrainConfig, out: str | Path,
                         "disc_action_input=head; for --critic "
                         f"{config.critic} with disc_action_input="
                         f"{config.disc_action_input}, add --set disc_encoder=ego")
+    if config.parallel_critic and not uses_critic:
+        raise UserError(f"--set parallel_critic=true trains a critic; --algo {config.algo} "
+                        "has none (use gail, bc-gail, bc-pretrain-gail or sail)")
+    if config.parallel_critic and config.threads > 1:
+        raise UserError("--set parallel_critic=true forks its critic process from a run "
+                        "of one torch thread; drop --threads")
     if config.disc_encoder == "conv" and grid_shape(env.observation_space) is None:
         raise UserError(f"--set disc_encoder=conv needs a 2-D grid of object ids, not "
                         f"observations {env.observation_space}; use disc_encoder=mlp")
@@ -317,36 +325,40 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
         learner = make_policy_gradient(cfg.learner, agent.policy, learner_config, generator)
     reward_model = make_reward_model(cfg, method, envs.single_observation_space,
                                      envs.single_action_space, generator)
-    expert = (demos.observations, demos.actions) if demos is not None else None
-    settings = LoopSettings(iterations=cfg.iterations, lr_iterations=cfg.lr_iterations,
-                            n_steps=cfg.n_steps, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda,
-                            normalize_reward=cfg.normalize_reward,
-                            freeze_obs_norm_at=cfg.freeze_obs_norm_at,
-                            reward_actions=cfg.disc_actions,
-                            reward_before_update=cfg.disc_reward_timing == "before")
-    loop = OnPolicyLoop(envs, agent, learner, reward_model, schedule_for(cfg, method), expert,
-                        settings, rng, generator, cfg.seed,
-                        extra_loss=bc_term_factory(cfg.bc_batch, generator)
-                        if method.bc_term else None)
-    if checkpoint is not None:
-        loop.load_state_dict(checkpoint)
+    with contextlib.ExitStack() as stack:
+        if cfg.parallel_critic:
+            reward_model = BackgroundRewardModel(reward_model, cfg.seed)
+            stack.callback(reward_model.close)  # also when the run fails or is stopped
+        expert = (demos.observations, demos.actions) if demos is not None else None
+        settings = LoopSettings(iterations=cfg.iterations, lr_iterations=cfg.lr_iterations,
+                                n_steps=cfg.n_steps, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda,
+                                normalize_reward=cfg.normalize_reward,
+                                freeze_obs_norm_at=cfg.freeze_obs_norm_at,
+                                reward_actions=cfg.disc_actions,
+                                reward_before_update=cfg.disc_reward_timing == "before")
+        loop = OnPolicyLoop(envs, agent, learner, reward_model, schedule_for(cfg, method), expert,
+                            settings, rng, generator, cfg.seed,
+                            extra_loss=bc_term_factory(cfg.bc_batch, generator)
+                            if method.bc_term else None)
+        if checkpoint is not None:
+            loop.load_state_dict(checkpoint)
 
-    saved_at = time.monotonic()
+        saved_at = time.monotonic()
 
-    def log(row: dict[str, Any]) -> None:
-        nonlocal saved_at
-        # Row first, then checkpoint: a kill in between re-runs (and re-logs) the
-        # iterations since the last checkpoint (resuming drops their rows first).
-        logger.log(row)
-        now = time.monotonic()
-        if (now - saved_at >= cfg.checkpoint_interval_s
-                or loop.iteration >= loop.settings.iterations):
-            save_checkpoint(out / CHECKPOINT, loop.state_dict())
-            saved_at = now
-        if on_iteration is not None:
-            on_iteration(row)
+        def log(row: dict[str, Any]) -> None:
+            nonlocal saved_at
+            # Row first, then checkpoint: a kill in between re-runs (and re-logs) the
+            # iterations since the last checkpoint (resuming drops their rows first).
+            logger.log(row)
+            now = time.monotonic()
+            if (now - saved_at >= cfg.checkpoint_interval_s
+                    or loop.iteration >= loop.settings.iterations):
+                save_checkpoint(out / CHECKPOINT, loop.state_dict())
+                saved_at = now
+            if on_iteration is not None:
+                on_iteration(row)
 
-    loop.run(log)
+        loop.run(log)
     envs.close()
     return agent, loop.env_steps, loop.wall_time
 

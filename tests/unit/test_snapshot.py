@@ -74,3 +74,25 @@ def test_numpy_forward_uses_the_activation_the_mlp_was_built_with(
 def test_numpy_layers_refuses_a_module_it_cannot_evaluate() -> None:
     with pytest.raises(ValueError, match="LayerNorm"):
         numpy_layers(nn.Sequential(nn.Linear(3, 3), nn.LayerNorm(3)))
+
+
+@pytest.mark.parametrize("encoder", ["ego-mlp", "conv"])
+def test_a_reused_snapshot_reads_the_new_weights_as_a_fresh_copy_does(encoder: str) -> None:
+    obs_space, act_space = SPACES["grid"]
+    agent = scrambled(Agent.for_spaces(obs_space, act_space, encoder=encoder), seed=0)
+    old = agent.policy.snapshot()
+    scrambled(agent, seed=3)  # the learner has moved the weights
+    reused, fresh = agent.policy.snapshot(reuse=old), agent.policy.snapshot()
+    # Refreshed in place where the snapshot is a plain copy of the nets; a paired
+    # convolution holds the encoders' weights joined, so it is copied anew.
+    assert (reused is old) == (encoder == "ego-mlp")
+    obs = observations(obs_space, 256, seed=1)
+    for snap in (reused, fresh):
+        assert isinstance(snap, TorchPolicy)
+    a = reused.act_value(obs, np.random.default_rng(0))
+    b = fresh.act_value(obs, np.random.default_rng(0))
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    # The snapshot is a copy: training on does not move it.
+    scrambled(agent, seed=4)
+    np.testing.assert_array_equal(reused.act_value(obs, np.random.default_rng(0))[2], a[2])

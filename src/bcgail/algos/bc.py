@@ -86,13 +86,27 @@ class BCTerm:
         self._sum = torch.zeros(())
         self._count = 0
 
+    @property
+    def weight(self) -> float:
+        """alpha, the weight of the loss (:class:`bcgail.learners.base.LikelihoodTerm`)."""
+        return self.alpha
+
     def __call__(self, policy: ActorCritic) -> torch.Tensor:
+        obs, actions = self.draw(policy)
+        loss = bc_loss(policy, obs, actions)
+        self.record(loss)
+        return self.alpha * loss
+
+    def draw(self, policy: ActorCritic) -> tuple[torch.Tensor, torch.Tensor]:
+        """A fresh expert minibatch (inputs as ``policy`` reads them, actions)."""
         x = self.inputs.for_policy(policy)
         idx = torch.randint(len(self.inputs), (self.batch_size,), generator=self.generator)
-        loss = bc_loss(policy, x[idx], self.actions[idx])  # type: ignore[arg-type]
+        return x[idx], self.actions[idx]  # type: ignore[return-value]
+
+    def record(self, loss: torch.Tensor) -> None:
+        """Count one minibatch's unweighted loss for :meth:`metrics`."""
         self._sum += loss.detach()
         self._count += 1
-        return self.alpha * loss
 
     def metrics(self) -> dict[str, float]:
         """``{"bc_loss": mean unweighted BC loss since the last call}``, then reset."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import torch
 from torch import nn
@@ -32,6 +32,25 @@ class ExtraTerm(Protocol):
 
     def metrics(self) -> dict[str, float]:
         """Named means since the last call (e.g. ``{"bc_loss": ...}``), then reset."""
+        ...
+
+
+@runtime_checkable
+class LikelihoodTerm(Protocol):
+    """An :class:`ExtraTerm` of the form ``weight * -mean log pi(a | s)`` over a minibatch
+    of pairs it draws (the BC term), telling its parts: a learner whose gradient is
+    written out (:mod:`bcgail.learners.lookup_ppo`) folds it into its own pass."""
+
+    weight: float
+
+    def draw(self, policy: ActorCritic) -> tuple[torch.Tensor, torch.Tensor]:
+        """A fresh minibatch ``(observations as policy reads them, actions)``, drawn as
+        the term's own call would draw it."""
+        ...
+
+    def record(self, loss: torch.Tensor) -> None:
+        """Count the unweighted loss of the minibatch :meth:`draw` gave for
+        :meth:`ExtraTerm.metrics`."""
         ...
 
 
@@ -57,6 +76,10 @@ class PolicyBatch:
 
 # Named loss terms of one minibatch: must hold "policy", "value" and "entropy".
 LossFn = Callable[[ActorCritic, PolicyBatch], dict[str, torch.Tensor]]
+# The same loss's gradient, written out: sets every parameter's .grad for one minibatch,
+# given pg_weight and the likelihood term (or None), and returns the loss terms.
+WrittenOutGradient = Callable[[ActorCritic, PolicyBatch, float, "LikelihoodTerm | None"],
+                              dict[str, torch.Tensor]]
 
 
 @dataclass
@@ -114,11 +137,16 @@ class MinibatchLearner:
     ``normalize_advantages`` is off). The optimiser (Adam or RMSprop), gradient-norm
     clipping and the learning-rate schedule (linear decay to 0, or constant) are shared
     by every learner.
+
+    ``written_out``, where given, computes the same gradient as ``losses`` under
+    autograd (to float32 rounding) without it, for a minibatch of one chunk whose extra
+    term, if any, is a :class:`LikelihoodTerm`; autograd computes every other one.
     """
 
     def __init__(self, policy: ActorCritic, losses: LossFn, config: LearnerConfig,
-                 generator: torch.Generator) -> None:
-        self.policy, self.losses = policy, losses
+                 generator: torch.Generator,
+                 written_out: WrittenOutGradient | None = None) -> None:
+        self.policy, self.losses, self.written_out = policy, losses, written_out
         self.config, self.generator = config, generator
         if config.lr_schedule not in ("linear", "constant"):
             raise ValueError(f"unknown lr_schedule {config.lr_schedule!r}; use linear or "
@@ -163,6 +191,10 @@ class MinibatchLearner:
         """Accumulate the gradient of one minibatch (``chunks`` of its row indices, ``rows``
         in all) and return its loss terms (detached means over the minibatch)."""
         cfg = self.config
+        if (self.written_out is not None and len(chunks) == 1
+                and (extra is None or isinstance(extra, LikelihoodTerm))):
+            terms = self.written_out(self.policy, batch.rows(chunks[0]), pg_weight, extra)
+            return {k: v.detach() for k, v in terms.items()}
         terms_sum: dict[str, torch.Tensor] = {}
         for chunk in chunks:
             terms = self.losses(self.policy, batch.rows(chunk))

@@ -26,6 +26,7 @@ from bcgail.learners.gae import gae
 from bcgail.learners.rollout import Rollout, RolloutCollector
 from bcgail.nets.agent import Agent
 from bcgail.nets.mlp import flat_params
+from bcgail.rewards.background import BackgroundRewardModel
 from bcgail.rewards.base import Pairs, RewardModel
 from bcgail.rewards.normalization import ReturnStdNormalizer
 from bcgail.schedules import AlphaSchedule
@@ -104,6 +105,7 @@ class OnPolicyLoop:
         self.extra_loss = extra_loss
         self.reward_model, self.schedule, self.expert = reward_model, schedule, expert
         self._static_expert: Pairs | None = None
+        self._snapshot: Any = None
         self.settings, self.generator = settings, generator
         # Reward models of transitions (potential-based shaping) also need s'.
         self.collector = RolloutCollector(
@@ -169,7 +171,9 @@ class OnPolicyLoop:
         """One iteration; returns its metrics row."""
         s, j, agent = self.settings, self.iteration, self.agent
         t0 = time.perf_counter()
-        rollout = self.collector.collect(agent.policy.snapshot())
+        # The last rollout's snapshot, given the current weights (nothing else holds it).
+        self._snapshot = agent.policy.snapshot(reuse=self._snapshot)
+        rollout = self.collector.collect(self._snapshot)
         t1 = time.perf_counter()
 
         n = rollout.size
@@ -183,7 +187,13 @@ class OnPolicyLoop:
         if self.expert is not None:
             expert_pairs = self._expert_pairs()
         row: dict[str, Any]
-        if s.reward_before_update:
+        background = isinstance(self.reward_model, BackgroundRewardModel)
+        if background:
+            # Scored before the update, which runs in its worker during the policy update.
+            rewards = self.reward_model.reward_then_update(  # type: ignore[union-attr]
+                policy_pairs, rollout.env_rewards.reshape(n), expert_pairs, j)
+            row = {}
+        elif s.reward_before_update:
             rewards = self.reward_model.reward(policy_pairs, rollout.env_rewards.reshape(n))
             row = dict(self.reward_model.update(policy_pairs, expert_pairs, j))
         else:
@@ -208,6 +218,8 @@ class OnPolicyLoop:
         row.update(metrics)
         if extra is not None:
             row.update(extra.metrics())
+        if background:
+            row.update(self.reward_model.finish_update())  # type: ignore[union-attr]
         t3 = time.perf_counter()
 
         check_finite(row, rewards, agent, j)

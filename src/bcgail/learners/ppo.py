@@ -6,6 +6,7 @@ from functools import partial
 
 import torch
 
+from bcgail.learners import lookup_ppo
 from bcgail.learners.base import LearnerConfig, MinibatchLearner, PolicyBatch
 from bcgail.nets.policy import ActorCritic
 
@@ -33,5 +34,11 @@ def ppo_losses(policy: ActorCritic, mb: PolicyBatch, clip: float
 
 def make_ppo(policy: ActorCritic, config: LearnerConfig, generator: torch.Generator,
              clip: float = 0.2) -> MinibatchLearner:
-    """PPO with the paper's settings by default (method.md section 4)."""
-    return MinibatchLearner(policy, partial(ppo_losses, clip=clip), config, generator)
+    """PPO with the paper's settings by default (method.md section 4); for the grid's
+    lookup actor-critic, its gradient written out (:mod:`bcgail.learners.lookup_ppo`)."""
+    written_out = None
+    if lookup_ppo.applies(policy):
+        written_out = partial(lookup_ppo.backward, clip=clip, value_coef=config.value_coef,
+                              entropy_coef=config.entropy_coef)
+    return MinibatchLearner(policy, partial(ppo_losses, clip=clip), config, generator,
+                            written_out=written_out)

@@ -65,7 +65,8 @@ def tanh(x: float) -> float:
 
 @_jit()
 def tanh_into(x: np.ndarray, out: np.ndarray) -> None:
-    """``out = tanh(x)`` for C-contiguous arrays of one shape (``out`` may be ``x``)."""
+    """``out = tanh(x)`` for C-contiguous arrays of one shape. ``out`` may be ``x``, but
+    then the loop runs unvectorised (its overlap check fails), about 6x slower."""
     src, dst = x.reshape(-1), out.reshape(-1)
     for i in range(src.shape[0]):
         dst[i] = tanh(src[i])
@@ -178,3 +179,59 @@ def categorical_backward(logits: np.ndarray, actions: np.ndarray, logp_grad: np.
             p = np.exp(ls[j])
             grad[i, j] = -logp_grad[i] * p - entropy_grad[i] * p * (ls[j] + h)
         grad[i, actions[i]] += logp_grad[i]
+
+
+@_jit()
+def ppo_policy_terms(logp: np.ndarray, old_logp: np.ndarray, advantages: np.ndarray,
+                     clip: float, scale: float, logp_grad: np.ndarray) -> tuple[float, float]:
+    """PPO's clipped surrogate over rows: returns (sum of ``min(r A, clip(r) A)``, sum of
+    ``(r - 1) - log r``) and writes ``logp_grad = -scale * d surrogate / d logp``.
+
+    The gradient is autograd's through ``torch.min`` and ``clamp``: ``A r`` where the
+    unclipped term is the smaller or the two are equal (inside the clip range they are
+    the same number), else 0.
+    """
+    surrogate = 0.0
+    kl = 0.0
+    lo, hi = F32(1.0 - clip), F32(1.0 + clip)
+    for i in range(logp.shape[0]):
+        log_ratio = logp[i] - old_logp[i]
+        ratio = np.exp(log_ratio)
+        a = advantages[i]
+        clipped = min(max(ratio, lo), hi)
+        plain_term, clipped_term = ratio * a, clipped * a
+        surrogate += min(plain_term, clipped_term)
+        kl += (ratio - F32(1.0)) - log_ratio
+        logp_grad[i] = -scale * a * ratio if plain_term <= clipped_term else F32(0.0)
+    return surrogate, kl
+
+
+@_jit()
+def ppo_value_terms(values: np.ndarray, old_values: np.ndarray, returns: np.ndarray,
+                    clip: float, scale: float, value_grad: np.ndarray) -> float:
+    """PPO's clipped value loss over rows: returns the sum of
+    ``max((v - R)^2, (v_clipped - R)^2)`` and writes ``value_grad = scale * d that / d v``.
+
+    As autograd has it through ``torch.max`` and ``clamp``: the larger term's gradient,
+    half of each where they are equal, and none through the clipped one outside the clip
+    range.
+    """
+    total = 0.0
+    c = F32(clip)
+    for i in range(values.shape[0]):
+        v, old, ret = values[i], old_values[i], returns[i]
+        delta = v - old
+        inside = -c <= delta <= c
+        v_clipped = old + min(max(delta, -c), c)
+        plain, clipped = (v - ret) * (v - ret), (v_clipped - ret) * (v_clipped - ret)
+        total += max(plain, clipped)
+        g_plain = F32(2.0) * (v - ret)
+        g_clipped = F32(2.0) * (v_clipped - ret) if inside else F32(0.0)
+        if plain > clipped:
+            g = g_plain
+        elif clipped > plain:
+            g = g_clipped
+        else:
+            g = F32(0.5) * (g_plain + g_clipped)
+        value_grad[i] = scale * g
+    return total

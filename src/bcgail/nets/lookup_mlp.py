@@ -62,9 +62,10 @@ def _kernels():
     return kernels
 
 
-def _activations(rows: LookupRows, params: list[torch.Tensor]) -> list[torch.Tensor]:
-    # Every layer's output, the head's last: [tanh(lookup), tanh(layer 1), ..., head].
-    # Called with gradients off (inside a Function's forward, or under no_grad).
+def activations(rows: LookupRows, params: list[torch.Tensor]) -> list[torch.Tensor]:
+    """Every layer's output for the grids of ``rows``, the head's last:
+    ``[tanh(lookup), tanh(layer 1), ..., head]``, from :meth:`LookupNet.params` (detached:
+    called with gradients off, inside a Function's forward or under no_grad)."""
     k = _kernels()
     table, bias = params[0].detach(), params[1].detach()
     h = torch.empty((rows.position.shape[0], table.shape[1]), dtype=table.dtype)
@@ -74,14 +75,19 @@ def _activations(rows: LookupRows, params: list[torch.Tensor]) -> list[torch.Ten
     for i in range(2, len(params), 2):
         x = torch.addmm(params[i + 1].detach(), outs[-1], params[i].detach().t())
         if i + 2 < len(params):
-            k.tanh_into(x.numpy(), x.numpy())
+            # Into a new array: in place, the compiled loop finds its input and output
+            # overlapping and runs unvectorised (about 126 against 19 µs for 512 x 64).
+            y = torch.empty_like(x)
+            k.tanh_into(x.numpy(), y.numpy())
+            x = y
         outs.append(x)
     return outs
 
 
-def _param_grads(rows: LookupRows, params: tuple[torch.Tensor, ...],
-                 outs: tuple[torch.Tensor, ...], grad: torch.Tensor) -> list[torch.Tensor]:
-    # The chain rule back from the head's output gradient ``grad``.
+def param_grads(rows: LookupRows, params: tuple[torch.Tensor, ...],
+                outs: tuple[torch.Tensor, ...], grad: torch.Tensor) -> list[torch.Tensor]:
+    """The gradient of each of ``params`` (in order) from the head's output gradient
+    ``grad``, ``outs`` being :func:`activations` of those parameters: the chain rule."""
     grads: list[torch.Tensor] = [torch.empty(0)] * len(params)
     g = grad.contiguous()
     for layer in range(len(outs) - 1, 0, -1):
@@ -106,7 +112,7 @@ class _Categorical(torch.autograd.Function):
     @staticmethod
     def forward(ctx, rows: LookupRows, actions: torch.Tensor,  # type: ignore[override]
                 *params: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        outs = _activations(rows, list(params))
+        outs = activations(rows, list(params))
         logits = outs[-1]
         logp, entropy = torch.empty(len(logits)), torch.empty(len(logits))
         _kernels().categorical_terms(logits.numpy(), actions.numpy(), logp.numpy(),
@@ -126,7 +132,7 @@ class _Categorical(torch.autograd.Function):
         _kernels().categorical_backward(logits.numpy(), actions.numpy(),
                                         logp_grad.contiguous().numpy(),
                                         entropy_grad.contiguous().numpy(), grad.numpy())
-        return None, None, *_param_grads(ctx.rows, params, outs, grad)
+        return None, None, *param_grads(ctx.rows, params, outs, grad)
 
 
 class _Value(torch.autograd.Function):
@@ -135,7 +141,7 @@ class _Value(torch.autograd.Function):
     @staticmethod
     def forward(ctx, rows: LookupRows, *params: torch.Tensor  # type: ignore[override]
                 ) -> torch.Tensor:
-        outs = _activations(rows, list(params))
+        outs = activations(rows, list(params))
         ctx.rows = rows
         ctx.save_for_backward(*params, *outs)
         ctx.params = len(params)
@@ -145,7 +151,7 @@ class _Value(torch.autograd.Function):
     def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:  # type: ignore[override]
         saved = ctx.saved_tensors
         params, outs = saved[:ctx.params], saved[ctx.params:]
-        return None, *_param_grads(ctx.rows, params, outs, grad.unsqueeze(-1))
+        return None, *param_grads(ctx.rows, params, outs, grad.unsqueeze(-1))
 
 
 def log_prob_entropy(net: LookupNet, rows: LookupRows, actions: torch.Tensor
@@ -164,4 +170,4 @@ def value(net: LookupNet, rows: LookupRows) -> torch.Tensor:
 def output(net: LookupNet, rows: LookupRows) -> torch.Tensor:
     """``net``'s outputs ``(grids, out)`` for ``rows``, without gradients: the same
     numbers as :func:`log_prob_entropy` and :func:`value` compute from."""
-    return _activations(rows, net.params())[-1]
+    return activations(rows, net.params())[-1]

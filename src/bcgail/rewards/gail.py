@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F
 
 from bcgail.minibatches import minibatch_indices
+from bcgail.nets import lookup_critic
 from bcgail.nets.cnn import ImagePairNet, ImagePairRows
 from bcgail.nets.grid import ActionHead, GridPairNet, StateOnly, egocentric_shape, recentre
 from bcgail.nets.lookup import EgoLookupPairNet, IndexedGrids
@@ -189,6 +190,7 @@ class GAILDiscriminator:
                 x_p = torch.cat(self._replay)  # type: ignore[arg-type]
         # Equal-sized expert and policy minibatches (the penalty mixes them row by row).
         bs = min(self.config.batch_size, len(x_p), len(x_e))
+        written_out = self._written_out()
         total = torch.zeros(())
         steps = 0
         for _ in range(self.epochs_at(iteration)):
@@ -197,6 +199,17 @@ class GAILDiscriminator:
             batches_e = minibatch_indices(len(x_e), bs, self.generator)
             for idx_p, idx_e in zip(batches_p, batches_e):
                 e, p = x_e[idx_e], x_p[idx_p]
+                if written_out:
+                    # The same loss and gradient as below, to float32 rounding, without
+                    # autograd's double backward (bcgail.nets.lookup_critic).
+                    u = torch.rand(e.shape[0], 1, generator=self.generator)
+                    self.optimizer.zero_grad(set_to_none=True)
+                    loss = lookup_critic.bce_penalty_backward(
+                        self.net, e, p, u, self.config.grad_penalty)  # type: ignore[arg-type]
+                    self.optimizer.step()
+                    total += loss
+                    steps += 1
+                    continue
                 if isinstance(self.net, EgoLookupPairNet):
                     # The same values as below (the mixes' draw comes first here, and
                     # nothing else draws in between), each side's lookup done once.
@@ -218,6 +231,14 @@ class GAILDiscriminator:
                 steps += 1
         return {"disc_loss": float(total) / max(steps, 1),
                 **self.summary(x_e[::stride], x_now)}
+
+    def _written_out(self) -> bool:
+        # A lookup critic under GAIL's own loss (not a subclass's) has its gradient
+        # written out; any other net or loss goes through autograd.
+        cls = type(self)
+        return (isinstance(self.net, EgoLookupPairNet) and len(self.net.rest) == 3
+                and cls.loss is GAILDiscriminator.loss
+                and cls.expert_extra_loss is GAILDiscriminator.expert_extra_loss)
 
     def loss(self, logits_expert: torch.Tensor, logits_policy: torch.Tensor) -> torch.Tensor:
         """The loss of one minibatch pair, before the gradient penalty (BCE here)."""
