@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bcgail.atomic import write_atomic
+from bcgail.atomic import DISK_FULL, DiskFullError, write_atomic
 
 COLUMNS = ["iteration", "env_steps", "episode_return", "episodes", "alpha", "policy_loss",
            "value_loss", "bc_loss", "entropy", "approx_kl", "disc_loss", "disc_acc_expert",
@@ -24,9 +25,13 @@ BC_COLUMNS = ["iteration", "env_steps", "alpha", "bc_loss", "val_loss", "best_va
 class MetricsLogger:
     """Keeps ``metrics.csv`` and TensorBoard scalars under ``out_dir`` up to date.
 
-    The CSV is rewritten atomically after every row (it is small), so a reader or a
-    resumed run never sees a half-written line. Rows already in the file (a resumed run)
-    are kept. Missing values are written as empty cells.
+    Each row is appended as one line and flushed. (Rewriting the whole file per row, as
+    this once did, costs time that grows with the run: 271 ms per row at the 14,648 rows
+    of a 30M-step grid run, twice the iteration itself.) A line cut short by a crash is
+    not a row: :func:`read_metrics` drops an unterminated last line, and a resumed run
+    rewrites the file from its checkpoint's rows first. Rows already in the file (a
+    resumed run) are kept; a file whose header is not ``columns`` is rewritten once with
+    them. Missing values are written as empty cells.
     """
 
     def __init__(self, out_dir: str | Path, tensorboard: bool = True,
@@ -34,6 +39,8 @@ class MetricsLogger:
         self.path = Path(out_dir) / "metrics.csv"
         self.columns = COLUMNS if columns is None else columns
         self.rows: list[dict[str, Any]] = read_metrics(self.path) if self.path.exists() else []
+        if not self.path.exists() or _header(self.path) != self.columns:
+            write_rows(self.path, self.rows, self.columns)
         self._tb = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter
@@ -43,9 +50,19 @@ class MetricsLogger:
     def log(self, row: dict[str, Any], step: int | None = None) -> None:
         """Add one iteration's metrics; TensorBoard's x axis is ``step`` if given (BC's
         epoch), else the row's env steps."""
-        self.rows.append({k: ("" if v is None or (isinstance(v, float) and math.isnan(v))
-                              else v) for k, v in row.items() if k in self.columns})
-        write_rows(self.path, self.rows, self.columns)
+        clean = {k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
+                 for k, v in row.items() if k in self.columns}
+        self.rows.append(clean)
+        text = io.StringIO()
+        csv.DictWriter(text, fieldnames=self.columns).writerow(clean)
+        try:
+            # One write of the whole line (buffered, then flushed on close).
+            with open(self.path, "a", newline="") as f:
+                f.write(text.getvalue())
+        except OSError as exc:
+            if exc.errno in DISK_FULL:
+                raise DiskFullError(self.path) from None
+            raise
         if self._tb is not None:
             step = int(row["env_steps"]) if step is None else step
             for k, v in row.items():
@@ -60,9 +77,18 @@ class MetricsLogger:
 
 
 def read_metrics(path: str | Path) -> list[dict[str, str]]:
-    """The rows of a ``metrics.csv`` as dicts of strings."""
+    """The rows of a ``metrics.csv`` as dicts of strings, without an unterminated last
+    line (one cut short by a crash, or being appended as this reads)."""
     with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+        text = f.read()
+    if text and not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]
+    return list(csv.DictReader(io.StringIO(text, newline="")))
+
+
+def _header(path: Path) -> list[str]:
+    with open(path, newline="") as f:
+        return next(csv.reader(f), [])
 
 
 def steps_to_reach(steps: np.ndarray, curve: np.ndarray, threshold: float) -> int | None:

@@ -30,6 +30,7 @@ from bcgail.config import TrainConfig
 from bcgail.errors import UserError, install_hint
 from bcgail.extend import suite_counterpart
 from bcgail.locks import is_locked, lock_dir, release_dir
+from bcgail.metrics import read_metrics
 from bcgail.suite import RunSpec, Suite
 
 QUEUED, RUNNING, DONE, FAILED = "queued", "running", "done", "failed"
@@ -58,10 +59,9 @@ class RunState:
             return 1.0
         path = self.out / "metrics.csv"
         try:
-            with open(path, newline="") as f:
-                last = None
-                for last in csv.DictReader(f):  # noqa: B007 - read to keep the last row
-                    pass
+            # (read_metrics: not a line the run is appending as this reads)
+            rows = read_metrics(path)
+            last = rows[-1] if rows else None
             if last is None or not last.get("env_steps"):
                 return 0.0
             return min(1.0, int(float(last["env_steps"])) / self.spec.config.steps)
