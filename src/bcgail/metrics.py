@@ -26,8 +26,8 @@ class MetricsLogger:
     """Keeps ``metrics.csv`` and TensorBoard scalars under ``out_dir`` up to date.
 
     Each row is appended as one line and flushed. (Rewriting the whole file per row, as
-    this once did, costs time that grows with the run: 271 ms per row at the 14,648 rows
-    of a 30M-step grid run, twice the iteration itself.) A line cut short by a crash is
+    this once did, costs time that grows with the run: 170-271 ms per row at the 14,648
+    rows of a 30M-step grid run, more than the iteration itself.) A line cut short by a crash is
     not a row: :func:`read_metrics` drops an unterminated last line, and a resumed run
     rewrites the file from its checkpoint's rows first. Rows already in the file (a
     resumed run) are kept; a file whose header is not ``columns`` is rewritten once with
