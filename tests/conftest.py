@@ -100,3 +100,15 @@ def assert_snapshot_matches(agent: Agent, obs: np.ndarray) -> tuple:
     np.testing.assert_allclose(logp, lp.numpy(), rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(snap.value(obs), values, rtol=1e-5, atol=1e-5)
     return snap, actions, logp
+
+
+def assert_same_grads(want: torch.nn.Module, got: torch.nn.Module) -> None:
+    """Every parameter of ``got`` has a non-zero gradient equal to ``want``'s (the same
+    net's under autograd) to float32 rounding: sums of hundreds of terms that partly
+    cancel, so measured against each gradient's own scale."""
+    for (name, w), mine in zip(want.named_parameters(), got.parameters(), strict=True):
+        assert w.grad is not None and mine.grad is not None, name
+        assert mine.grad.abs().sum() > 0, name
+        torch.testing.assert_close(mine.grad, w.grad, rtol=1e-4,
+                                   atol=1e-5 * float(w.grad.abs().max()),
+                                   msg=lambda m, name=name: f"{name}: {m}")

@@ -14,6 +14,7 @@ from bcgail.nets.lookup import EgoLookupPairNet, IndexedGrids
 from bcgail.rewards.base import Pairs
 from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator, discriminator_loss
 from bcgail.rewards.log_d import LogDReward
+from tests.conftest import assert_same_grads
 from tests.unit.test_lookup_encoder import grids
 
 
@@ -44,12 +45,7 @@ def test_the_written_out_critic_gradient_is_autograds(scale: float) -> None:
     got = lookup_critic.bce_penalty_backward(twin, e, p, u, 10.0)
 
     torch.testing.assert_close(got, want.detach(), rtol=1e-5, atol=1e-6)
-    for (name, w), mine in zip(net.named_parameters(), twin.parameters()):
-        assert w.grad is not None and mine.grad is not None, name
-        assert mine.grad.abs().sum() > 0, name
-        torch.testing.assert_close(mine.grad, w.grad, rtol=1e-4,
-                                   atol=1e-5 * float(w.grad.abs().max()),
-                                   msg=lambda m, name=name: f"{name}: {m}")
+    assert_same_grads(net, twin)
 
 
 def critic(cls: type, seed: int = 0) -> GAILDiscriminator:

@@ -14,6 +14,7 @@ from bcgail.learners.base import LearnerConfig, LikelihoodTerm, PolicyBatch
 from bcgail.learners.ppo import make_ppo, ppo_losses
 from bcgail.nets.lookup import IndexedGrids
 from bcgail.nets.policy import ActorCritic
+from tests.conftest import assert_same_grads
 from tests.unit.test_lookup_encoder import grids
 
 CLIP = 0.2
@@ -64,12 +65,7 @@ def test_the_written_out_gradient_is_autograds(with_bc: bool) -> None:
     for key in ("policy", "value", "entropy", "approx_kl"):
         torch.testing.assert_close(got[key].float(), terms[key].detach(), rtol=1e-5,
                                    atol=1e-6, msg=lambda m, key=key: f"{key}: {m}")
-    for (name, want), mine in zip(ac.named_parameters(), twin.parameters()):
-        assert want.grad is not None and mine.grad is not None, name
-        assert mine.grad.abs().sum() > 0, name
-        torch.testing.assert_close(mine.grad, want.grad, rtol=1e-4,
-                                   atol=1e-5 * float(want.grad.abs().max()),
-                                   msg=lambda m, name=name: f"{name}: {m}")
+    assert_same_grads(ac, twin)
     if want_bc is not None and got_bc is not None:
         assert got_bc.metrics()["bc_loss"] == pytest.approx(want_bc.metrics()["bc_loss"],
                                                             rel=1e-5)

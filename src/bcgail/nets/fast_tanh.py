@@ -15,14 +15,21 @@ import torch
 from torch import nn
 
 
+def values(x: torch.Tensor) -> torch.Tensor:
+    """The compiled tanh of a float32 CPU tensor, as a new tensor without a gradient
+    (what the op below computes forward)."""
+    from bcgail.nets import kernels  # Numba, imported on first use
+
+    src = x.detach().contiguous()
+    out = torch.empty_like(src)
+    kernels.tanh_into(src.numpy(), out.numpy())
+    return out
+
+
 class _Tanh(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
-        from bcgail.nets import kernels  # Numba, imported on first use
-
-        src = x.detach().contiguous()
-        out = torch.empty_like(src)
-        kernels.tanh_into(src.numpy(), out.numpy())
+        out = values(x)
         ctx.save_for_backward(out)
         return out
 

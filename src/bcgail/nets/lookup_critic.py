@@ -25,23 +25,9 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from bcgail.nets.lookup import EgoLookupPairNet, IndexedGrids, LookupRows
-
-
-def _tanh(x: torch.Tensor) -> torch.Tensor:
-    # The compiled tanh the critic's own forward uses (bcgail.nets.fast_tanh).
-    from bcgail.nets import kernels  # Numba, imported on first use
-
-    out = torch.empty_like(x)
-    kernels.tanh_into(x.contiguous().numpy(), out.numpy())
-    return out
-
-
-def _add_rows(table_grad: torch.Tensor, rows: LookupRows, grad: torch.Tensor) -> None:
-    from bcgail.nets import kernels
-
-    kernels.add_rows(table_grad.numpy(), rows.flat.numpy(), rows.grid.numpy(),
-                     rows.position.numpy(), grad.contiguous().numpy())
+from bcgail.nets import fast_tanh
+from bcgail.nets.lookup import EgoLookupPairNet, IndexedGrids
+from bcgail.nets.row_sums import row_sums_backward
 
 
 @torch.no_grad()
@@ -64,8 +50,8 @@ def bce_penalty_backward(net: EgoLookupPairNet, expert: IndexedGrids, policy: In
     n = len(u)
 
     def forward(pre: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        h0 = _tanh(pre)
-        h1 = _tanh(torch.addmm(b1, h0, w1.t()))
+        h0 = fast_tanh.values(pre)
+        h1 = fast_tanh.values(torch.addmm(b1, h0, w1.t()))
         return h0, h1, torch.addmm(b2, h1, w2.t())
 
     # The penalty at the mixes, and its input gradient g.
@@ -124,8 +110,9 @@ def bce_penalty_backward(net: EgoLookupPairNet, expert: IndexedGrids, policy: In
 
     # The lookup: each side's rows, then the Gram's W (dG + dG').
     table_grad = torch.zeros_like(table)
-    _add_rows(table_grad, rows_e, d_pre_e)
-    _add_rows(table_grad, rows_p, d_pre_p)
+    for rows, d_pre in ((rows_e, d_pre_e), (rows_p, d_pre_p)):
+        row_sums_backward(d_pre, len(table), rows.flat, rows.grid, rows.position,
+                          out=table_grad)
     table_grad.addmm_(table, d_gram + d_gram.t())
     grads = {table: table_grad, lookup.bias: d_pre_e.sum(0) + d_pre_p.sum(0),
              w1: w1_grad, b1: b1_grad, w2: w2_grad, b2: b2_grad}

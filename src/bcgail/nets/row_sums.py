@@ -20,12 +20,15 @@ import torch
 
 
 def row_sums_backward(grad: torch.Tensor, table_rows: int, flat: torch.Tensor,
-                      grid: torch.Tensor, position: torch.Tensor) -> torch.Tensor:
+                      grid: torch.Tensor, position: torch.Tensor,
+                      out: torch.Tensor | None = None) -> torch.Tensor:
     """The gradient of a ``(table_rows, width)`` table whose rows ``flat`` were summed into the
     outputs ``grid`` (one entry each) and whose rows ``position`` were added one per
-    output, given the outputs' gradient ``grad`` (``(outputs, width)``)."""
+    output, given the outputs' gradient ``grad`` (``(outputs, width)``). Added into
+    ``out`` (contiguous, the table's shape) where given, else into new zeros."""
     g = grad.detach().contiguous()
-    out = torch.zeros((table_rows, g.shape[1]), dtype=g.dtype)
+    if out is None:
+        out = torch.zeros((table_rows, g.shape[1]), dtype=g.dtype)
     from bcgail.nets import kernels  # Numba, imported on first use
 
     kernels.add_rows(out.numpy(), flat.numpy(), grid.numpy(), position.numpy(), g.numpy())
