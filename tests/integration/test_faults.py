@@ -15,6 +15,7 @@ from bcgail import training
 from bcgail.checkpoint import CHECKPOINT, load_checkpoint
 from bcgail.config import TrainConfig
 from bcgail.errors import NumericalError, UserError
+from bcgail.learners.loop import params_finite
 from bcgail.metrics import read_metrics
 from bcgail.nets.agent import Agent
 from bcgail.rewards.gail import GAILDiscriminator
@@ -81,3 +82,22 @@ def test_checkpoint_and_policy_with_a_pickle_payload_are_refused(tmp_path: Path)
     # Unpickling it for real would run the payload: the guard above is what stops it.
     torch.load(tmp_path / CHECKPOINT, weights_only=False)
     assert marker.exists()
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_any_non_finite_parameter_is_found(bad: float) -> None:
+    net = torch.nn.Sequential(torch.nn.Linear(3, 4), torch.nn.Linear(4, 2))
+    assert params_finite(net)
+    with torch.no_grad():
+        net[1].weight[1, 2] = bad
+    assert not params_finite(net)
+
+
+def test_parameters_whose_sum_overflows_are_still_finite() -> None:
+    # The quick check sums the parameters; a sum past float32's range must fall back to
+    # looking at each one, not report a fault.
+    net = torch.nn.Linear(4, 4)
+    with torch.no_grad():
+        net.weight.fill_(3e38)
+    assert not torch.isfinite(net.weight.sum())
+    assert params_finite(net)

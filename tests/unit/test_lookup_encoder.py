@@ -174,6 +174,19 @@ def test_a_grid_with_nothing_in_it_adds_only_its_agent_cell_row() -> None:
 def assert_same_rows(a: LookupRows, b: LookupRows) -> None:
     for name in ("flat", "starts", "position", "grid", "counts"):
         assert torch.equal(getattr(a, name), getattr(b, name)), name
+        # int64: what embedding_bag and the compiled loops index with.
+        assert getattr(a, name).dtype == getattr(b, name).dtype == torch.int64, name
+
+
+def test_rows_are_int64_and_an_empty_batch_has_none() -> None:
+    layer = EgoLookup((8, 8), 9, 4)
+    rows = layer.indices(grids(5, 8))
+    assert_same_rows(rows, rows)
+    # Entries grid after grid: each grid's run starts where the last one's ended.
+    assert rows.starts.tolist() == (rows.counts.cumsum(0) - rows.counts).tolist()
+    assert rows.grid.tolist() == np.repeat(np.arange(5), rows.counts.numpy()).tolist()
+    empty = layer.indices(torch.zeros(0, 64))
+    assert [len(getattr(empty, k)) for k in ("flat", "starts", "position", "counts")] == [0] * 4
 
 
 def test_indexed_grids_pick_exactly_the_rows_the_lookup_finds() -> None:

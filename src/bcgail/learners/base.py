@@ -151,7 +151,8 @@ class MinibatchLearner:
         if config.lr_schedule not in ("linear", "constant"):
             raise ValueError(f"unknown lr_schedule {config.lr_schedule!r}; use linear or "
                              "constant")
-        self.optimizer = make_optimizer(list(policy.parameters()), config)
+        self._params = list(policy.parameters())
+        self.optimizer = make_optimizer(self._params, config)
 
     def update(self, batch: PolicyBatch, fraction_done: float, pg_weight: float = 1.0,
                extra: ExtraLoss | None = None) -> dict[str, float]:
@@ -176,7 +177,7 @@ class MinibatchLearner:
                 for k, v in self._backward_chunks(batch, chunks, len(idx), pg_weight,
                                                   extra).items():
                     sums[k] = sums.get(k, 0.0) + v
-                nn.utils.clip_grad_norm_(self.policy.parameters(), cfg.max_grad_norm)
+                nn.utils.clip_grad_norm_(self._params, cfg.max_grad_norm)
                 self.optimizer.step()
                 count += 1
         # One sync at the end instead of an .item() per minibatch.

@@ -235,3 +235,82 @@ def ppo_value_terms(values: np.ndarray, old_values: np.ndarray, returns: np.ndar
             g = F32(0.5) * (g_plain + g_clipped)
         value_grad[i] = scale * g
     return total
+
+
+@_jit()
+def lookup_indices(ids: np.ndarray, place: np.ndarray, centred: np.ndarray,
+                   directions: np.ndarray, categories: int, position_base: int,
+                   direction_base: int, empty: int
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The lookup rows of int32 ids ``(grids, cells)``, as
+    :meth:`bcgail.nets.lookup.EgoLookup.indices` returns them: ``(flat, starts,
+    position, grid, counts)``, int64.
+
+    A grid's agent stands on its first cell of the highest id. Each of its non-empty
+    cells (``empty`` is the reference id), in order, adds two entries to ``flat``: the
+    (offset, id) row ``centred[cell] - place[agent] + id`` and the (direction, id) row
+    ``direction_base + directions[agent, cell] * categories + id``. ``position`` is
+    ``position_base + agent``.
+    """
+    n, cells = ids.shape
+    counts = np.empty(n, np.int64)
+    total = 0
+    for g in range(n):
+        filled = 0
+        for j in range(cells):
+            if ids[g, j] != empty:
+                filled += 1
+        counts[g] = 2 * filled
+        total += 2 * filled
+    flat = np.empty(total, np.int64)
+    grid = np.empty(total, np.int64)
+    starts = np.empty(n, np.int64)
+    position = np.empty(n, np.int64)
+    k = 0
+    for g in range(n):
+        # The agent's cell: the grid's first maximum (argmax's rule).
+        at, best = 0, ids[g, 0]
+        for j in range(1, cells):
+            if ids[g, j] > best:
+                at, best = j, ids[g, j]
+        starts[g] = k
+        position[g] = position_base + at
+        for j in range(cells):
+            cid = ids[g, j]
+            if cid != empty:
+                flat[k] = centred[j] - place[at] + cid
+                flat[k + 1] = direction_base + directions[at, j] * categories + cid
+                grid[k] = g
+                grid[k + 1] = g
+                k += 2
+    return flat, starts, position, grid, counts
+
+
+@_jit()
+def select_rows(idx: np.ndarray, flat: np.ndarray, starts: np.ndarray, counts: np.ndarray,
+                position: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The lookup rows of the grids ``idx`` out of a batch's (``flat``, ``starts``,
+    ``counts``, ``position``): ``(flat, starts, position, grid, counts)`` of those grids
+    in that order, as :meth:`bcgail.nets.lookup.LookupRows.select` defines them."""
+    m = idx.shape[0]
+    new_counts = np.empty(m, np.int64)
+    total = 0
+    for r in range(m):
+        new_counts[r] = counts[idx[r]]
+        total += new_counts[r]
+    new_flat = np.empty(total, np.int64)
+    new_grid = np.empty(total, np.int64)
+    new_starts = np.empty(m, np.int64)
+    new_position = np.empty(m, np.int64)
+    k = 0
+    for r in range(m):
+        g = idx[r]
+        start = starts[g]
+        new_starts[r] = k
+        new_position[r] = position[g]
+        for j in range(counts[g]):
+            new_flat[k] = flat[start + j]
+            new_grid[k] = r
+            k += 1
+    return new_flat, new_starts, new_position, new_grid, new_counts

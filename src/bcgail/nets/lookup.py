@@ -91,17 +91,13 @@ class LookupRows:
     def select(self, idx: torch.Tensor) -> LookupRows:
         """The rows of the grids ``idx`` (a 1-D index tensor), in that order: exactly
         what :meth:`EgoLookup.indices` finds for those grids, picked out of these."""
-        # In NumPy, as indices: about 3x faster than torch for a 512-grid minibatch.
-        i = idx.numpy()
-        counts = self.counts.numpy()[i]
-        ends = counts.cumsum()
-        starts = ends - counts
-        # An entry's place here: its grid's first place here plus its place in the grid.
-        shift = np.repeat(self.starts.numpy()[i] - starts, counts)
-        flat = self.flat.numpy()[np.arange(len(shift)) + shift]
-        grid = np.repeat(np.arange(len(i)), counts)
+        from bcgail.nets import kernels  # Numba, imported on first use
+
+        flat, starts, position, grid, counts = kernels.select_rows(
+            idx.numpy().astype(np.int64, copy=False), self.flat.numpy(), self.starts.numpy(),
+            self.counts.numpy(), self.position.numpy())
         return LookupRows(torch.from_numpy(flat), torch.from_numpy(starts),
-                          torch.from_numpy(self.position.numpy()[i]), torch.from_numpy(grid),
+                          torch.from_numpy(position), torch.from_numpy(grid),
                           torch.from_numpy(counts))
 
 
@@ -213,28 +209,18 @@ class EgoLookup(nn.Module):
 
     def indices(self, x: torch.Tensor) -> LookupRows:
         """The table rows each grid of ``x`` adds up (:class:`LookupRows`)."""
-        # In NumPy: these are a few integer operations per cell, and NumPy's smaller cost
-        # per call made this 2-3x faster than torch at 64-2,048 grids (it runs at every
-        # env step and for every batch). int32 until the end: half the bytes of int64.
+        from bcgail.nets import kernels  # Numba, imported on first use
+
+        # One compiled pass per grid: it runs at every env step and for every batch, and
+        # the dozen NumPy array ops it replaces cost more in calls than in work (about
+        # 4x at 64 grids). int32 ids: half the bytes of int64.
         ids = x.detach().numpy().astype(np.int32)
-        # The agent ids are the highest, so a grid's first maximum is its agent's cell.
-        where = ids.argmax(axis=1)
-        # Only the non-empty cells add rows (empty is the reference id): each one's grid
-        # and cell, grid after grid, cell after cell.
-        filled = ids != EMPTY
-        grid, cell = np.nonzero(filled)
-        cid, at = ids[grid, cell], where[grid]
         place, centred = _frame_places(self.grid_shape, self.categories)
-        # Each cell's two rows side by side: (offset, id), its offset from the agent being
-        # (its place) - (the agent's place) + (the frame's centre), then (direction, id).
-        flat = np.empty(2 * len(grid), np.int64)
-        flat[0::2] = centred[cell] - place[at] + cid
-        flat[1::2] = (self.direction_base + _direction_table(self.grid_shape)[at, cell]
-                      * self.categories + cid)
-        counts = filled.sum(axis=1, dtype=np.int64) * 2
-        return LookupRows(torch.from_numpy(flat), torch.from_numpy(counts.cumsum() - counts),
-                          torch.from_numpy(self.position_base + where),
-                          torch.from_numpy(np.repeat(grid, 2)),
+        flat, starts, position, grid, counts = kernels.lookup_indices(
+            ids, place, centred, _direction_table(self.grid_shape), self.categories,
+            self.position_base, self.direction_base, EMPTY)
+        return LookupRows(torch.from_numpy(flat), torch.from_numpy(starts),
+                          torch.from_numpy(position), torch.from_numpy(grid),
                           torch.from_numpy(counts))
 
     @property
