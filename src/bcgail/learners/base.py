@@ -15,6 +15,7 @@ from typing import Protocol, runtime_checkable
 import torch
 from torch import nn
 
+from bcgail.learners.adam_step import ClippedAdamStep
 from bcgail.minibatches import minibatch_indices
 from bcgail.nets.policy import ActorCritic
 
@@ -153,6 +154,7 @@ class MinibatchLearner:
                              "constant")
         self._params = list(policy.parameters())
         self.optimizer = make_optimizer(self._params, config)
+        self._step = ClippedAdamStep(self.optimizer, self._params, config.max_grad_norm)
 
     def update(self, batch: PolicyBatch, fraction_done: float, pg_weight: float = 1.0,
                extra: ExtraLoss | None = None) -> dict[str, float]:
@@ -177,8 +179,7 @@ class MinibatchLearner:
                 for k, v in self._backward_chunks(batch, chunks, len(idx), pg_weight,
                                                   extra).items():
                     sums[k] = sums.get(k, 0.0) + v
-                nn.utils.clip_grad_norm_(self._params, cfg.max_grad_norm)
-                self.optimizer.step()
+                self._step()  # clip_grad_norm_, then the optimiser's step
                 count += 1
         # One sync at the end instead of an .item() per minibatch.
         out = {f"{k}_loss" if k in ("policy", "value") else k: float(v) / count
