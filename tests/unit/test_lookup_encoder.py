@@ -204,6 +204,11 @@ def test_indexed_grids_pick_exactly_the_rows_the_lookup_finds() -> None:
     assert_same_rows(again.rows, layer.indices(x[torch.tensor([21, 7]), :64]))
     assert torch.equal(again.ids, x[torch.tensor([21, 7])])
     assert len(indexed[torch.tensor([], dtype=torch.long)].rows.flat) == 0
+    # Negative indices count from the end; one outside the batch is refused.
+    assert_same_rows(indexed[torch.tensor([-1, 3])].rows, layer.indices(x[[39, 3], :64]))
+    for bad in (40, -41):
+        with pytest.raises(IndexError, match="out of range"):
+            indexed[torch.tensor([0, bad])]
     with torch.no_grad():
         assert torch.equal(layer(part), layer(x[idx, :64]))
     with pytest.raises(ValueError, match="indexed for"):

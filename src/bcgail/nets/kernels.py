@@ -1,5 +1,6 @@
 """The compiled loops of the ``ego-mlp`` nets (Numba), over NumPy arrays: float32, the
-nets' dtype (:func:`add_rows` also float64).
+nets' dtype (:func:`add_rows` also float64), and int64 for the table rows a batch of
+grids reads (:func:`lookup_indices`, :func:`select_rows`).
 
 The lookup nets of the Key-Door grid (:mod:`bcgail.nets.lookup`) spend their time in
 small steps that torch runs as many separate ops: a sum of table rows per grid, a tanh, a

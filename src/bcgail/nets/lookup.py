@@ -93,9 +93,16 @@ class LookupRows:
         what :meth:`EgoLookup.indices` finds for those grids, picked out of these."""
         from bcgail.nets import kernels  # Numba, imported on first use
 
+        i, n = idx.numpy().astype(np.int64, copy=False), len(self.counts)
+        # The compiled loop checks no bounds: an index outside the batch fails here, as
+        # indexing would, and a negative one counts from the end, as in indexing.
+        if len(i) and (i.min() < -n or i.max() >= n):
+            raise IndexError(f"grid index out of range for a batch of {n} grids")
+        if len(i) and i.min() < 0:
+            i = np.where(i < 0, i + n, i)
         flat, starts, position, grid, counts = kernels.select_rows(
-            idx.numpy().astype(np.int64, copy=False), self.flat.numpy(), self.starts.numpy(),
-            self.counts.numpy(), self.position.numpy())
+            i, self.flat.numpy(), self.starts.numpy(), self.counts.numpy(),
+            self.position.numpy())
         return LookupRows(torch.from_numpy(flat), torch.from_numpy(starts),
                           torch.from_numpy(position), torch.from_numpy(grid),
                           torch.from_numpy(counts))
@@ -212,8 +219,8 @@ class EgoLookup(nn.Module):
         from bcgail.nets import kernels  # Numba, imported on first use
 
         # One compiled pass per grid: it runs at every env step and for every batch, and
-        # the dozen NumPy array ops it replaces cost more in calls than in work (about
-        # 4x at 64 grids). int32 ids: half the bytes of int64.
+        # the dozen NumPy array ops it replaced cost more in calls than in work (24
+        # against 92 µs for the 64 grids of an env step). int32 ids: half the bytes.
         ids = x.detach().numpy().astype(np.int32)
         place, centred = _frame_places(self.grid_shape, self.categories)
         flat, starts, position, grid, counts = kernels.lookup_indices(
