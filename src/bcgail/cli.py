@@ -78,6 +78,33 @@ def _names(text: str) -> list[str]:
     return names
 
 
+def _sizes(text: str) -> tuple[int, ...]:
+    try:
+        sizes = tuple(int(n) for n in _names(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not comma-separated layer sizes, "
+                                         "e.g. 256,256") from None
+    return sizes
+
+
+class _KwargsAction(argparse.Action):
+    """``--env-kwargs KEY=VALUE`` (repeatable) into one dict; VALUE as JSON if it parses."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        key, sep, text = str(values).partition("=")
+        if not sep or not key.strip():
+            parser.error(f"{option_string} {values!r}: write KEY=VALUE, e.g. "
+                         f"{option_string} ctrl_cost_weight=0.1")
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            value = text
+        kwargs = dict(getattr(namespace, self.dest, None) or {})
+        kwargs[key.strip()] = value
+        setattr(namespace, self.dest, kwargs)
+
+
 def _seeds(text: str) -> list[int]:
     try:
         return [int(n) for n in _names(text)]
@@ -135,6 +162,26 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
                    help="evaluate with mean actions (default: sampled, as in the paper)")
     g.add_argument("--no-tensorboard", action="store_true", help="skip TensorBoard events")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.add_argument("--env-kwargs", action=_KwargsAction, default=None, metavar="KEY=VALUE",
+                   help="a keyword argument for gym.make (repeatable); VALUE is read as JSON "
+                        "where it parses (0.1, true, [1, 2]) and as a string otherwise")
+    g.add_argument("--policy-hidden", type=_sizes, default=None, metavar="N,N",
+                   help="hidden layer sizes of the policy's and the value's MLPs "
+                        "(64,64)")
+    g.add_argument("--policy-activation", default=None, choices=["tanh", "relu"],
+                   help="their activation (tanh)")
+    g.add_argument("--device", default=None, metavar="DEVICE",
+                   help="auto, cpu, cuda or cuda:K: where the nets and their batches train; "
+                        "the envs step on the CPU (cpu)")
+    g = p.add_argument_group("evaluation during training (off by default)")
+    g.add_argument("--eval-every", type=_int, default=None, metavar="N",
+                   help="evaluate every N iterations (and after the last) on fixed seeds; "
+                        "the curve goes to metrics.csv and TensorBoard, the best policy to "
+                        "policy_best.pt (0: never)")
+    g.add_argument("--eval-episodes-during", type=_int, default=None, metavar="M",
+                   help="episodes of each of those evaluations (5)")
+    g.add_argument("--video-every", type=_int, default=None, metavar="N",
+                   help="a GIF of one episode every N iterations, in RUN/videos (0: never)")
 
 
 class _PrintAndExitAction(argparse.Action):
@@ -534,7 +581,8 @@ def cmd_train(args: argparse.Namespace, algo: str | None) -> int:
         def run_progress(started: float | None = None) -> show.RunProgress:
             return show.RunProgress(cfg.iterations * cfg.batch_size, cfg.iterations,
                                     show.warmup_for(cfg, prep.method), args.quiet,
-                                    args.log_every, started=started)
+                                    args.log_every, started=started,
+                                    show_alpha=prep.method.bc_term)
 
         if prep.method.pretrain_bc:
             # BC first, shown by epoch like supervised bc, then the loop's iterations.
@@ -789,21 +837,24 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from bcgail.evaluation import agent_actor, normalized_score, run_episodes
     from bcgail.experts.collect import load_expert
 
+    from bcgail.envs.factory import env_with_kwargs
+
     run = Path(run_arg)
     agent, config = load_expert(run)
     anchors = _eval_anchors(args, config, run)
+    env_id = env_with_kwargs(config["env"], config.get("env_kwargs"))
     frames: list[Any] = []
     if video is not None:
         from bcgail.video import first_frame_or_error, render_env
 
         # GIFs are played at 25 frames/s at most and get big: smaller frames for them.
         gif = video.suffix.lower() == ".gif"
-        env = render_env(config["env"], *((320, 240) if gif else (480, 360)))
+        env = render_env(env_id, *((320, 240) if gif else (480, 360)))
         first_frame_or_error(env)
     else:
         from bcgail.envs import make_env
 
-        env = make_env(config["env"])
+        env = make_env(env_id)
     # The same generator and seeds as bcgail.evaluation.evaluate: with or without --video,
     # the returns are the same.
     act = agent_actor(agent, env, np.random.default_rng(args.seed), args.deterministic)
@@ -895,7 +946,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     """``bcgail report``: report.md and figures from a suite's runs."""
-    from bcgail.report import write_report
+    from bcgail.reporting import write_report
 
     if args.save_runs is not None and len(args.dirs) != 1:
         raise UserError("--save-runs takes the runs of one suite directory; pass one DIR")

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+import re
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 from bcgail.errors import UserError
@@ -36,9 +37,15 @@ DISC_ACTIONS = ("executed", "sampled")
 DISC_ACTION_INPUTS = ("concat", "head", "none")
 CRITIC_CENTRES = ("midpoint", "expert")  # bcgail.rewards.wasserstein.CENTRES
 DISC_REWARD_TIMINGS = ("after", "before")
+# a time-limit step's advantage (bcgail.learners.gae): bootstrapped, or 0 (authors' code)
+TRUNCATIONS = ("bootstrap", "zero")
 PRETRAIN_OBS = ("frozen", "raw")
 OPTIMIZERS = ("adam", "rmsprop")
 LR_SCHEDULES = ("linear", "constant")
+# the activations of the policy's and value's MLPs (bcgail.nets.mlp.ACTIVATIONS)
+ACTIVATIONS = ("tanh", "relu")
+# where the nets train: "cpu", "cuda", "cuda:K" or "auto" (cuda when torch sees one)
+DEVICE_PATTERN = r"cpu|auto|cuda(:\d+)?"
 
 # Named groups of settings that ``preset`` applies on top of the env's defaults (flags and
 # --set still override them). "hsp": the REINFORCE trainer of the grid world's reference
@@ -238,6 +245,35 @@ class TrainConfig:
     # after it. Where iterations take a fraction of a second and the nets are lookup
     # tables (the grid world's ego-mlp), writing every iteration was 15 % of the run.
     checkpoint_interval_s: float = 0.0
+    # a time-limit (truncated) step's advantage: "bootstrap" from V(final obs), or "zero"
+    # with its value target V(s) itself, as the authors' code does (bad_masks)
+    truncation: str = "bootstrap"
+    # observation columns the reward model (discriminator, RED) sees as 0, e.g. "27:"
+    # for Ant-v5's contact forces, which the authors' Ant-v2 gave as zeros ("": none)
+    disc_obs_drop: str = ""
+    # keyword arguments for gym.make(env, **env_kwargs) (JSON values)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    # the policy's and the value's MLP: hidden layer sizes and their activation ("tanh"
+    # or "relu"); the pixel CNNs and the grid encoders keep their own first layers
+    policy_hidden: tuple[int, ...] = (64, 64)
+    policy_activation: str = "tanh"
+    # evaluation during training: every eval_every iterations (0: never), over
+    # eval_episodes_during episodes from fixed seeds; the best policy is kept as
+    # policy_best.pt. video_every: a GIF of one episode every N iterations (0: never)
+    eval_every: int = 0
+    eval_episodes_during: int = 5
+    video_every: int = 0
+    # where the nets, rollout batches and expert batches live: "cpu", "cuda", "cuda:K" or
+    # "auto" (cuda when torch sees a GPU, else cpu); the envs always step on the CPU
+    device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        # JSON and --set give lists and strings: one canonical form, so that a saved
+        # config compares equal to the one that wrote it
+        if isinstance(self.policy_hidden, str):
+            self.policy_hidden = tuple(int(x) for x in self.policy_hidden.split(",") if x)
+        self.policy_hidden = tuple(int(x) for x in self.policy_hidden)
+        self.env_kwargs = dict(self.env_kwargs or {})
 
     @classmethod
     def for_env(cls, env: str, **overrides: Any) -> TrainConfig:
@@ -274,8 +310,8 @@ class TrainConfig:
         return max(1, math.ceil(horizon / self.batch_size))
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain values, for JSON."""
-        return asdict(self)
+        """Plain values, for JSON (tuples as lists, as JSON reads them back)."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
     def differences(self, saved: dict[str, Any]) -> list[str]:
         """The settings in which ``saved`` (a run's recorded :meth:`to_dict`) differs from
@@ -335,6 +371,7 @@ class TrainConfig:
                               ("disc_action_input", DISC_ACTION_INPUTS),
                               ("critic_centre", CRITIC_CENTRES),
                               ("disc_reward_timing", DISC_REWARD_TIMINGS),
+                              ("truncation", TRUNCATIONS),
                               ("optimizer", OPTIMIZERS), ("lr_schedule", LR_SCHEDULES)):
             if getattr(self, name) not in allowed:
                 raise UserError(f"--{name.replace('_', '-')} must be one of "
@@ -384,6 +421,33 @@ class TrainConfig:
             raise UserError("--set parallel_critic=true trains the critic while the policy "
                             "learns from the rollout it has scored, so it needs --set "
                             "disc_reward_timing=before")
+        if not self.policy_hidden or min(self.policy_hidden) < 1:
+            raise UserError(f"--policy-hidden takes positive layer sizes, e.g. 64,64; got "
+                            f"{','.join(map(str, self.policy_hidden)) or 'none'}")
+        if self.policy_activation not in ACTIVATIONS:
+            raise UserError(f"--policy-activation must be one of {', '.join(ACTIVATIONS)}, "
+                            f"got {self.policy_activation!r}")
+        if self.encoder == "ego-mlp" and (self.policy_activation != "tanh"
+                                          or len(self.policy_hidden) != 2):
+            raise UserError("--encoder ego-mlp's lookup nets are two tanh layers; drop "
+                            "--policy-activation / --policy-hidden or use --encoder ego")
+        for name in ("eval_every", "video_every"):
+            if getattr(self, name) < 0:
+                raise UserError(f"--{name.replace('_', '-')} must be 0 (off) or a number of "
+                                f"iterations, got {getattr(self, name)}")
+        if self.eval_episodes_during < 1:
+            raise UserError(f"--eval-episodes-during must be positive, got "
+                            f"{self.eval_episodes_during}")
+        if not isinstance(self.env_kwargs, dict) or not all(
+                isinstance(k, str) for k in self.env_kwargs):
+            raise UserError("--env-kwargs takes KEY=VALUE pairs (a JSON object in "
+                            "config.json)")
+        from bcgail.rewards.dropped import parse_columns
+
+        parse_columns(self.disc_obs_drop)
+        if not re.fullmatch(DEVICE_PATTERN, str(self.device)):
+            raise UserError(f"--device must be auto, cpu, cuda or cuda:K, got "
+                            f"{self.device!r}")
         if self.critic == "potential" and self.disc_action_input == "head":
             raise UserError("--critic potential reads the state alone; drop --set "
                             "disc_action_input=head")

@@ -1,11 +1,12 @@
 """Errors the command line turns into one ``error: ...`` line."""
 
 
-class UserError(Exception):
+class UserError(ValueError):
     """Bad input from the user: a wrong flag, file or value.
 
     The message must say what is wrong and how to fix it; the command line prints it as
-    ``error: <message>`` and exits with status 2, without a traceback.
+    ``error: <message>`` and exits with status 2, without a traceback. The Python API
+    raises it as it is: a ``ValueError``, with the same message.
     """
 
 

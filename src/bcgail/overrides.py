@@ -44,7 +44,7 @@ def _field_types() -> dict[str, str]:
 
 def _convert(key: str, text: str, kind: Any) -> Any:
     """``text`` as a value of the field type ``kind``, or :class:`UserError`."""
-    args = typing.get_args(kind)
+    args = () if typing.get_origin(kind) in (tuple, dict) else typing.get_args(kind)
     optional = type(None) in args
     base = next((a for a in args if a is not type(None)), kind) if args else kind
     low = text.strip().lower()
@@ -67,6 +67,21 @@ def _convert(key: str, text: str, kind: Any) -> Any:
         if isinstance(value, float) and not value.is_integer():
             raise UserError(f"{where}: {key} is an integer, not {text!r}")
         return int(value)
+    origin = typing.get_origin(base)
+    if origin is tuple:
+        try:
+            return tuple(int(x) for x in text.split(",") if x.strip())
+        except ValueError:
+            raise UserError(f"{where}: {key} is comma-separated integers, e.g. 64,64") from None
+    if origin is dict:
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            value = None
+        if not isinstance(value, dict):
+            raise UserError(f"{where}: {key} is a JSON object, e.g. "
+                            "'{\"ctrl_cost_weight\": 0.1}'") from None
+        return value
     if base is float:
         try:
             value = float(text)
@@ -114,9 +129,17 @@ def settable_fields() -> list[str]:
     defaults = TrainConfig()
     out = []
     for name, kind in _field_types().items():
-        label = " | ".join("none" if a is type(None) else a.__name__
-                           for a in typing.get_args(kind)) or kind.__name__
+        origin = typing.get_origin(kind)
+        if origin is tuple:
+            label = "comma-separated integers"
+        elif origin is dict:
+            label = "JSON object"
+        else:
+            label = " | ".join("none" if a is type(None) else a.__name__
+                               for a in typing.get_args(kind)) or kind.__name__
         value = getattr(defaults, name)
+        if isinstance(value, tuple):
+            value = ",".join(map(str, value))
         out.append(f"{name} ({label}; {'none' if value is None else value})")
     return out
 

@@ -158,7 +158,9 @@ class RunProgress(_BarOwner):
     def __init__(self, total_steps: int, iterations: int, warmup: Warmup, quiet: bool,
                  log_every: int = 1, stream: TextIO | None = None, tty: bool | None = None,
                  start_iteration: int = 0, start_steps: int = 0,
-                 started: float | None = None) -> None:
+                 started: float | None = None, show_alpha: bool = True) -> None:
+        # alpha is shown only for methods with a BC term (ppo and gail have none)
+        self.show_alpha = show_alpha
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty() if tty is None else tty
         self.quiet, self.log_every = quiet, max(1, log_every)
@@ -182,7 +184,10 @@ class RunProgress(_BarOwner):
         post: dict[str, str] = {}
         if self.last_return is not None:
             post["return"] = f"{self.last_return:.1f}"
-        post["alpha"] = f"{row['alpha']:.3f}"
+        if self.show_alpha:
+            post["alpha"] = f"{row['alpha']:.3f}"
+        if row.get("eval_return") is not None:
+            post["eval"] = f"{row['eval_return']:.1f}"
         if row.get("disc_acc_expert") is not None and row.get("disc_acc_policy") is not None:
             post["D_acc"] = f"{(row['disc_acc_expert'] + row['disc_acc_policy']) / 2:.2f}"
         post["sps"] = f"{row['steps_per_s']:.0f}"

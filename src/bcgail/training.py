@@ -23,8 +23,9 @@ from bcgail.atomic import can_create, write_atomic, write_json_atomic
 from bcgail.checkpoint import (CHECKPOINT, check_resumable, load_resume_checkpoint,
                                save_checkpoint)
 from bcgail.config import GRID_ENCODERS, TrainConfig
-from bcgail.data.demonstrations import Demonstrations, check_fits_env, load_demos
+from bcgail.data.demonstrations import Demonstrations, check_fits_env, load_demos, save_demos
 from bcgail.envs import make_env, make_vec_env
+from bcgail.envs.factory import env_with_kwargs
 from bcgail.envs.keydoor import keydoor_size
 from bcgail.errors import UserError
 from bcgail.evaluation import EvalResult, evaluate, normalized_score
@@ -34,12 +35,14 @@ from bcgail.learners.base import LearnerConfig
 from bcgail.learners.policy_gradient import make_policy_gradient
 from bcgail.learners.ppo import make_ppo
 from bcgail.locks import LOCK_FILE, lock_dir, release_dir
-from bcgail.metrics import BC_COLUMNS, MetricsLogger, truncate_metrics
+from bcgail.metrics import BC_COLUMNS, COLUMNS, MetricsLogger, truncate_metrics
 from bcgail.nets.agent import Agent
-from bcgail.nets.policy import grid_shape, image_shape, obs_categories, space_dims
+from bcgail.nets.policy import NetFactory, grid_shape, image_shape, obs_categories, space_dims
+from bcgail.periodic_eval import EVAL_COLUMNS, PeriodicEvaluation
 from bcgail.rewards.background import BackgroundRewardModel
 from bcgail.rewards.base import EnvReward, Pairs
 from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
+from bcgail.rewards.dropped import DroppedObservations, parse_columns
 from bcgail.rewards.log_d import LogDReward
 from bcgail.rewards.potential import PotentialShaping
 from bcgail.rewards.red import RED, SAIL, REDConfig
@@ -60,6 +63,18 @@ class Prepared:
     resume: bool = False
     # A finished shorter run to go on from (``--continue-from``); None when resuming.
     continue_from: Path | None = None
+    # The id the envs are made from: ``config.env``, or its registration with
+    # ``config.env_kwargs`` (bcgail.envs.factory.env_with_kwargs).
+    env_id: str = ""
+    # Given through the Python API (bcgail.train) instead of being built from the config:
+    # the training envs, the reward model, the policy's and value's network factory, and
+    # in-memory demos, written to the run as demos.npz when it starts.
+    vec_env: Any = None
+    reward_model: Any = None
+    net: NetFactory | None = None
+    demos_to_write: Demonstrations | None = None
+    # the demos path as the user gave it (config.demos holds it absolute)
+    demos_as_given: str | None = None
 
 
 def schedule_for(config: TrainConfig, method: Method) -> AlphaSchedule | None:
@@ -98,6 +113,10 @@ def check_out_dir(out: Path, config: TrainConfig) -> bool:
         # Where the run came from (version, commit) is not part of its config: a run
         # resumes under a newer commit too.
         saved.pop(PROVENANCE_KEY, None)
+        # Runs before the path was stored absolute recorded it as typed, relative to the
+        # directory they were started from: the same file, when resumed from there.
+        if isinstance(saved.get("demos"), str):
+            saved["demos"] = str(Path(saved["demos"]).resolve())
         # A setting added to bcgail after the run started is absent from its config.json;
         # at its default it is what the run ran with, so the run still resumes.
         differ = config.differences(saved)
@@ -113,8 +132,15 @@ def check_out_dir(out: Path, config: TrainConfig) -> bool:
 
 
 def prepare(config: TrainConfig, out: str | Path,
-            continue_from: str | Path | None = None) -> Prepared:
+            continue_from: str | Path | None = None, *, demos: Demonstrations | None = None,
+            vec_env: Any = None, reward_model: Any = None,
+            net: NetFactory | None = None) -> Prepared:
     """Validate the config, the env, the demos and ``out``; resolve defaults.
+
+    The keyword arguments come from the Python API (:func:`bcgail.train`): ``demos`` in
+    memory instead of ``config.demos``, a vector env to train in (``config.env`` still
+    names the single env of evaluations), a reward model in place of the method's, and
+    a factory of the policy's and value's networks.
 
     Raises :class:`UserError` for anything wrong; writes nothing. A valid run then takes
     the exclusive lock on ``out`` (creating it and its ``.lock`` file), held until
@@ -124,7 +150,23 @@ def prepare(config: TrainConfig, out: str | Path,
     of the same command resumes it).
     """
     config, method = resolve(config)
-    env = make_env(config.env)
+    env_id = env_with_kwargs(config.env, config.env_kwargs)
+    check_device(config.device)
+    if resolve_device(config.device).type != "cpu" and "ego-mlp" in (
+            config.encoder, config.disc_encoder or config.encoder):
+        raise UserError(f"--device {config.device}: the Key-Door lookup nets (ego-mlp) run on "
+                        "the CPU only; use --device cpu or --encoder ego")
+    if reward_model is not None and method.supervised:
+        raise UserError(f"--algo {config.algo} learns by supervised BC and takes no reward "
+                        "model; pick gail, bc-gail, bc-pretrain-gail or ppo")
+    if reward_model is not None and config.parallel_critic:
+        raise UserError("parallel_critic runs the method's own critic; drop it with a custom "
+                        "reward model")
+    if net is not None and (config.encoder != "mlp" or config.shared_trunk
+                            or config.cnn is not None):
+        raise UserError("a custom net reads flat observations with separate policy and value "
+                        "nets; use --encoder mlp without --shared-trunk or --cnn")
+    env = make_env(env_id)
     check_image_settings(config, method, env.observation_space)
     if config.encoder == "conv" and grid_shape(env.observation_space) is None:
         raise UserError(f"--encoder conv needs a 2-D grid of object ids, not observations "
@@ -158,18 +200,29 @@ def prepare(config: TrainConfig, out: str | Path,
     if config.disc_action_input == "none" and image_shape(env.observation_space) is not None:
         raise UserError("--set disc_action_input=none has no image critic; use "
                         "disc_action_input=concat on image observations")
+    out = Path(out)
+    given, as_given = demos, config.demos
     demos = None
     if method.needs_demos:
-        if config.demos is None:
-            shipped = shipped_demos(config.env)
-            if shipped is None:
-                raise UserError(missing_demos_message(config.env))
-            config.demos = str(shipped)
-        demos = load_demos(config.demos)
+        if given is not None:
+            demos = given
+            # Written into the run when it starts, so that it resumes, evaluates and
+            # reruns (--config) from its own directory.
+            config.demos = str((out / "demos.npz").resolve())
+        else:
+            if config.demos is None:
+                shipped = shipped_demos(config.env)
+                if shipped is None:
+                    raise UserError(missing_demos_message(config.env))
+                config.demos = str(shipped)
+            demos = load_demos(config.demos)
+            config.demos = str(Path(config.demos).resolve())
         check_fits_env(demos, config.env, env.observation_space, env.action_space)
         demos = demos.first(config.n_demos)
+    elif given is not None:
+        raise UserError(f"--algo {config.algo} learns from the env reward and takes no "
+                        "demonstrations; drop them or pick an imitation method")
     env.close()
-    out = Path(out)
     # Refuse a wrong --out or source before the lock creates anything.
     source = None
     if not check_out_dir(out, config) and continue_from is not None:
@@ -184,7 +237,31 @@ def prepare(config: TrainConfig, out: str | Path,
     except BaseException:
         release_dir(out)
         raise
-    return Prepared(config, method, out, demos, resume, None if resume else source)
+    return Prepared(config, method, out, demos, resume, None if resume else source,
+                    env_id=env_id, vec_env=vec_env, reward_model=reward_model, net=net,
+                    demos_to_write=given if given is not None and method.needs_demos else None,
+                    demos_as_given=as_given)
+
+
+def check_device(device: str) -> None:
+    """Refuse a CUDA device that torch cannot use here (no GPU, or no such index)."""
+    if not device.startswith("cuda"):
+        return
+    if not torch.cuda.is_available():
+        raise UserError(f"--device {device}: torch sees no CUDA GPU here (torch "
+                        f"{torch.__version__}); use --device cpu, or install a CUDA build of "
+                        "torch (docs/python-api.md, 'GPUs')")
+    index = int(device.partition(":")[2] or 0)
+    if index >= torch.cuda.device_count():
+        raise UserError(f"--device {device}: there are {torch.cuda.device_count()} CUDA "
+                        f"devices (0 to {torch.cuda.device_count() - 1})")
+
+
+def resolve_device(device: str) -> torch.device:
+    """The torch device a config's ``device`` names ("auto": cuda when available)."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(device)
 
 
 def check_image_settings(config: TrainConfig, method: Method, observation_space: Any) -> None:
@@ -212,13 +289,16 @@ def check_image_settings(config: TrainConfig, method: Method, observation_space:
 
 def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = None,
         tensorboard: bool = True, on_eval: Callable[[int, float], None] | None = None,
-        on_bc_epoch: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+        on_bc_epoch: Callable[[dict[str, Any]], None] | None = None,
+        on_evaluation: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Train, save ``policy.pt``, evaluate, write ``final.json``; return the final record.
 
     ``on_iteration(row)`` sees each iteration's (or BC epoch's) metrics, ``on_eval(k,
     return)`` each episode of the final evaluation, ``on_bc_epoch(row)`` each epoch of a
     BC pretraining phase (bc-pretrain-gail; a row like supervised BC's, see
-    :func:`_pretrain_row`), which writes no metrics rows of its own.
+    :func:`_pretrain_row`), which writes no metrics rows of its own, and
+    ``on_evaluation(row)`` each evaluation during training (``eval_every``): its
+    iteration, env steps and ``eval_*`` metrics.
     """
     cfg, method, out, demos = prep.config, prep.method, prep.out, prep.demos
     # One thread by default: the MuJoCo nets are tiny, and several threads contend (and
@@ -230,7 +310,12 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
         release_dir(out)
         return json.loads((out / "final.json").read_text())
     if not prep.resume and prep.continue_from is None:
-        write_json_atomic(out / "config.json", {**cfg.to_dict(), PROVENANCE_KEY: provenance()})
+        if prep.demos_to_write is not None:
+            save_demos(prep.demos_to_write, out / "demos.npz")
+        record = provenance()
+        if prep.demos_as_given is not None and prep.demos_as_given != cfg.demos:
+            record["demos_as_given"] = prep.demos_as_given
+        write_json_atomic(out / "config.json", {**cfg.to_dict(), PROVENANCE_KEY: record})
     checkpoint, note = load_resume_checkpoint(out)
     if note is not None:
         # A damaged latest checkpoint: the run goes on from the spare; say so once.
@@ -242,22 +327,23 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
     rng = np.random.default_rng(cfg.seed)
     generator = torch.Generator().manual_seed(cfg.seed)
     start = time.perf_counter()
-    logger = MetricsLogger(out, tensorboard=tensorboard,
-                           columns=BC_COLUMNS if method.supervised else None)
+    columns = BC_COLUMNS if method.supervised else COLUMNS
+    if cfg.eval_every:
+        columns = columns + EVAL_COLUMNS
+    logger = MetricsLogger(out, tensorboard=tensorboard, columns=columns)
     try:
         if method.supervised:
-            agent, env_steps = _run_bc(cfg, demos, generator, logger, on_iteration, out), 0
+            agent, env_steps = _run_bc(prep, generator, logger, on_iteration), 0
             loop_time = 0.0  # (pure BC takes no environment steps while it learns)
         else:
-            agent, env_steps, loop_time = _run_loop(cfg, method, demos, rng, generator,
-                                                    logger, on_iteration, out, checkpoint,
-                                                    on_bc_epoch)
+            agent, env_steps, loop_time = _run_loop(prep, rng, generator, logger, on_iteration,
+                                                    checkpoint, on_bc_epoch, on_evaluation)
     finally:
         logger.close()
     agent.save(out / "policy.pt")
     train_time = time.perf_counter() - start
-    result = evaluate(agent, cfg.env, cfg.eval_episodes, deterministic=cfg.eval_deterministic,
-                      on_episode=on_eval)
+    result = evaluate(agent, prep.env_id, cfg.eval_episodes,
+                      deterministic=cfg.eval_deterministic, on_episode=on_eval)
     final = final_record(result, demos, cfg.eval_deterministic)
     final.update(env_steps=env_steps, train_time_s=train_time,
                  # The loop's time over every attempt: a resumed (or continued) run's
@@ -277,7 +363,7 @@ def final_record(result: EvalResult, demos: Demonstrations | None, deterministic
                               "deterministic": deterministic}
     meta = demos.metadata if demos is not None else {}
     expert, random = meta.get("expert_return"), meta.get("random_return")
-    if expert and random:
+    if expert and random and "mean" in expert and "mean" in random:
         record.update(expert_return=expert["mean"], random_return=random["mean"],
                       normalized_score=normalized_score(result.mean, expert["mean"],
                                                         random["mean"]))
@@ -297,16 +383,33 @@ def _spaces(env_id: str) -> tuple[Any, Any]:
     return spaces
 
 
-def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
-              rng: np.random.Generator, generator: torch.Generator, logger: MetricsLogger,
-              on_iteration: Callable[[dict[str, Any]], None] | None, out: Path,
+def _new_agent(prep: Prepared, observation_space: Any, action_space: Any) -> Agent:
+    cfg = prep.config
+    agent = Agent.for_spaces(observation_space, action_space, shared=cfg.shared_trunk,
+                             encoder=cfg.encoder,
+                             cnn=cfg.cnn or "small",  # (prepare refused images without one)
+                             hidden=cfg.policy_hidden, activation=cfg.policy_activation,
+                             net=prep.net)
+    agent.policy.to(resolve_device(cfg.device))
+    return agent
+
+
+def _anchors(demos: Demonstrations | None) -> tuple[float, float] | None:
+    meta = demos.metadata if demos is not None else {}
+    expert, random = meta.get("expert_return"), meta.get("random_return")
+    return (expert["mean"], random["mean"]) if expert and random else None
+
+
+def _run_loop(prep: Prepared, rng: np.random.Generator, generator: torch.Generator,
+              logger: MetricsLogger, on_iteration: Callable[[dict[str, Any]], None] | None,
               checkpoint: dict[str, Any] | None,
-              on_bc_epoch: Callable[[dict[str, Any]], None] | None = None
+              on_bc_epoch: Callable[[dict[str, Any]], None] | None = None,
+              on_evaluation: Callable[[dict[str, Any]], None] | None = None
               ) -> tuple[Agent, int, float]:
-    envs = make_vec_env(cfg.env, cfg.n_envs, cfg.seed, cfg.env_workers)
-    agent = Agent.for_spaces(envs.single_observation_space, envs.single_action_space,
-                             shared=cfg.shared_trunk, encoder=cfg.encoder,
-                             cnn=cfg.cnn or "small")  # (prepare refused images without one)
+    cfg, method, demos, out = prep.config, prep.method, prep.demos, prep.out
+    envs = (prep.vec_env if prep.vec_env is not None
+            else make_vec_env(prep.env_id, cfg.n_envs, cfg.seed, cfg.env_workers))
+    agent = _new_agent(prep, envs.single_observation_space, envs.single_action_space)
     if method.pretrain_bc and checkpoint is None:
         assert demos is not None
         # A resumed run has these weights already. The epochs are only shown: they are in
@@ -323,9 +426,15 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
         learner = make_ppo(agent.policy, learner_config, generator, cfg.clip)
     else:
         learner = make_policy_gradient(cfg.learner, agent.policy, learner_config, generator)
-    reward_model = make_reward_model(cfg, method, envs.single_observation_space,
-                                     envs.single_action_space, generator)
+    reward_model = prep.reward_model if prep.reward_model is not None else make_reward_model(
+        cfg, method, envs.single_observation_space, envs.single_action_space, generator)
+    periodic = PeriodicEvaluation(out, prep.env_id, cfg.eval_every, cfg.eval_episodes_during,
+                                  cfg.eval_deterministic, cfg.video_every, _anchors(demos))
+    if cfg.disc_obs_drop:
+        reward_model = DroppedObservations(reward_model, parse_columns(
+            cfg.disc_obs_drop, int(np.prod(envs.single_observation_space.shape))))
     with contextlib.ExitStack() as stack:
+        stack.callback(periodic.close)
         if cfg.parallel_critic:
             reward_model = BackgroundRewardModel(reward_model, cfg.seed)
             stack.callback(reward_model.close)  # also when the run fails or is stopped
@@ -335,7 +444,8 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
                                 normalize_reward=cfg.normalize_reward,
                                 freeze_obs_norm_at=cfg.freeze_obs_norm_at,
                                 reward_actions=cfg.disc_actions,
-                                reward_before_update=cfg.disc_reward_timing == "before")
+                                reward_before_update=cfg.disc_reward_timing == "before",
+                                truncation=cfg.truncation)
         loop = OnPolicyLoop(envs, agent, learner, reward_model, schedule_for(cfg, method), expert,
                             settings, rng, generator, cfg.seed,
                             extra_loss=bc_term_factory(cfg.bc_batch, generator)
@@ -347,19 +457,29 @@ def _run_loop(cfg: TrainConfig, method: Method, demos: Demonstrations | None,
 
         def log(row: dict[str, Any]) -> None:
             nonlocal saved_at
+            done, last = loop.iteration, loop.iteration >= loop.settings.iterations
+            if periodic.due(done, last):
+                # Into this iteration's row, before it is written: metrics.csv and
+                # TensorBoard carry the evaluation curve at the steps it was taken.
+                row.update(periodic.evaluate(agent, done, loop.env_steps))
+                if on_evaluation is not None:
+                    on_evaluation({"iteration": done, "env_steps": loop.env_steps,
+                                   **{k: row[k] for k in EVAL_COLUMNS if k in row}})
+            if periodic.video_due(done):
+                periodic.record_video(agent, done)
             # Row first, then checkpoint: a kill in between re-runs (and re-logs) the
             # iterations since the last checkpoint (resuming drops their rows first).
             logger.log(row)
             now = time.monotonic()
-            if (now - saved_at >= cfg.checkpoint_interval_s
-                    or loop.iteration >= loop.settings.iterations):
+            if now - saved_at >= cfg.checkpoint_interval_s or last:
                 save_checkpoint(out / CHECKPOINT, loop.state_dict())
                 saved_at = now
             if on_iteration is not None:
                 on_iteration(row)
 
         loop.run(log)
-    envs.close()
+    if prep.vec_env is None:
+        envs.close()  # (the caller's own envs stay theirs to close)
     return agent, loop.env_steps, loop.wall_time
 
 
@@ -424,10 +544,14 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
             del kwargs["state_only"]  # always: a potential is a function of the state
             return PotentialShaping(obs_dim, act_dim, discrete, config, generator,
                                     cfg.gamma, cfg.imitation_coef, **kwargs)
+        # GAIL's discriminator (bce, logd) trains on the run's device; the other critics
+        # and RED on the CPU.
+        device = resolve_device(cfg.device)
         if cfg.critic == "logd":
             return LogDReward(obs_dim, act_dim, discrete, config, generator,
-                              cfg.imitation_coef, **kwargs)
-        return GAILDiscriminator(obs_dim, act_dim, discrete, config, generator, **kwargs)
+                              cfg.imitation_coef, device=device, **kwargs)
+        return GAILDiscriminator(obs_dim, act_dim, discrete, config, generator,
+                                 device=device, **kwargs)
 
     def red() -> RED:
         return RED(obs_dim, act_dim, discrete,
@@ -496,12 +620,11 @@ def _fit_bc(cfg: TrainConfig, agent: Agent, demos: Demonstrations, generator: to
              generator, record)
 
 
-def _run_bc(cfg: TrainConfig, demos: Demonstrations | None, generator: torch.Generator,
-            logger: MetricsLogger, on_iteration: Callable[[dict[str, Any]], None] | None,
-            out: Path) -> Agent:
+def _run_bc(prep: Prepared, generator: torch.Generator, logger: MetricsLogger,
+            on_iteration: Callable[[dict[str, Any]], None] | None) -> Agent:
+    cfg, demos, out = prep.config, prep.demos, prep.out
     assert demos is not None
-    agent = Agent.for_spaces(*_spaces(cfg.env), shared=cfg.shared_trunk, encoder=cfg.encoder,
-                             cnn=cfg.cnn or "small")  # (prepare refused images without one)
+    agent = _new_agent(prep, *_spaces(prep.env_id))
 
     start = time.perf_counter()
 

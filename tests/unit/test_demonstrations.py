@@ -66,7 +66,7 @@ def meta_with(arrays: dict, **changes) -> np.ndarray:
 
 @pytest.mark.parametrize("name, change, message", [
     ("missing key", lambda a: corrupt(a, "actions", None), "missing keys"),
-    ("float64 obs", lambda a: corrupt(a, "observations", a["observations"].astype(np.float64)),
+    ("float16 obs", lambda a: corrupt(a, "observations", a["observations"].astype(np.float16)),
      "float32"),
     ("1-d obs", lambda a: corrupt(a, "observations", a["observations"][:, 0].copy()), "shape"),
     ("int actions", lambda a: corrupt(a, "actions", a["actions"].astype(np.int64)), "actions"),
@@ -142,3 +142,15 @@ def test_check_fits_env(pendulum_demos_file: Path) -> None:
     mc = gym.make("MountainCarContinuous-v0")
     with pytest.raises(UserError, match="do not fit"):
         check_fits_env(wrong, "MountainCarContinuous-v0", mc.observation_space, mc.action_space)
+
+
+def test_float64_arrays_load_as_float32_with_a_note(pendulum_demos_file: Path, tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture) -> None:
+    arrays = raw_arrays(pendulum_demos_file)
+    arrays["observations"] = arrays["observations"].astype(np.float64)
+    arrays["actions"] = arrays["actions"].astype(np.float64)
+    demos = load_demos(write_raw(tmp_path / "f64.npz", arrays))
+    want = load_demos(pendulum_demos_file)
+    assert demos.observations.dtype == np.float32 and demos.actions.dtype == np.float32
+    assert np.array_equal(demos.observations, want.observations)
+    assert capsys.readouterr().err.count("are float64; cast to float32") == 2

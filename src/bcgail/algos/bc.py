@@ -58,6 +58,7 @@ class ExpertInputs:
         self.obs = obs
         self.tensor = policy_inputs(obs)
         self._for: ActorCritic | None = None
+        self.device = torch.device("cpu")  # the device of the net last asked for
         self._indexed: torch.Tensor | IndexedGrids = self.tensor
 
     def __len__(self) -> int:
@@ -66,7 +67,9 @@ class ExpertInputs:
     def for_policy(self, policy: ActorCritic) -> torch.Tensor | IndexedGrids:
         """The inputs ``policy`` reads (its own rows, kept while it is the same net)."""
         if self._for is not policy:
-            self._indexed, self._for = policy.indexed(self.tensor), policy
+            # Once per net, on its device (a no-op on the CPU).
+            self.device = next(policy.parameters()).device
+            self._indexed, self._for = policy.indexed(self.tensor.to(self.device)), policy
         return self._indexed
 
 
@@ -101,10 +104,11 @@ class BCTerm:
         """A fresh expert minibatch (inputs as ``policy`` reads them, actions)."""
         x = self.inputs.for_policy(policy)
         idx = torch.randint(len(self.inputs), (self.batch_size,), generator=self.generator)
-        return x[idx], self.actions[idx]  # type: ignore[return-value]
+        return x[idx], self.actions[idx].to(self.inputs.device)  # type: ignore[return-value]
 
     def record(self, loss: torch.Tensor) -> None:
         """Count one minibatch's unweighted loss for :meth:`metrics`."""
+        self._sum = self._sum.to(loss.device)  # (a no-op on the CPU)
         self._sum += loss.detach()
         self._count += 1
 
@@ -156,15 +160,17 @@ def train_bc(policy: ActorCritic, obs: np.ndarray, actions: np.ndarray, train_ro
     ``epochs``. The learning rate decays linearly to 0 over ``epochs``. Returns one record
     per epoch (``epoch``, ``train_loss``, ``val_loss``).
     """
-    x = policy_inputs(obs)
-    y = torch.as_tensor(actions)
+    # On the policy's device (a no-op on the CPU): the demos fit there whole.
+    device = next(policy.parameters()).device
+    x = policy_inputs(obs).to(device)
+    y = torch.as_tensor(actions).to(device)
     x_tr, y_tr, x_val, y_val = x[train_rows], y[train_rows], x[val_rows], y[val_rows]
     opt = torch.optim.Adam(policy.parameters(), lr=config.lr)
     best, best_state, prev, rises = float("inf"), copy.deepcopy(policy.state_dict()), None, 0
     history: list[dict[str, float]] = []
     for epoch in range(config.epochs):
         linear_lr(opt, config.lr, epoch / config.epochs)
-        total, batches = torch.zeros(()), 0
+        total, batches = torch.zeros((), device=device), 0
         for idx in minibatch_indices(len(x_tr), config.batch_size, generator):
             loss = bc_loss(policy, x_tr[idx], y_tr[idx])
             opt.zero_grad(set_to_none=True)

@@ -30,6 +30,7 @@ Files are read with ``allow_pickle=False``: loading one can never run code.
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,15 @@ FORMAT = "bcgail.demos"
 VERSION = 1
 ARRAY_KEYS = ("observations", "actions", "episode_lengths", "episode_returns",
               "episode_terminated")
+
+
+def _as_float32(array: np.ndarray, name: str) -> np.ndarray:
+    """``array`` as float32 where it is float64, saying so once (a 64-bit copy would
+    double the memory, and the nets train in float32 anyway)."""
+    if array.dtype == np.float64:
+        print(f"note: {name} are float64; cast to float32", file=sys.stderr)
+        return array.astype(np.float32)
+    return array
 
 
 def describe_space(space: gym.Space) -> dict[str, Any]:
@@ -65,6 +75,63 @@ class Demonstrations:
     episode_returns: np.ndarray
     episode_terminated: np.ndarray
     metadata: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_arrays(cls, observations: Any, actions: Any, episode_lengths: Any = None,
+                    *, env_id: str | None = None, episode_returns: Any = None,
+                    episode_terminated: Any = None, observation_space: gym.Space | None = None,
+                    action_space: gym.Space | None = None,
+                    source: dict[str, Any] | None = None,
+                    expert_return: float | None = None,
+                    random_return: float | None = None) -> Demonstrations:
+        """Demonstrations from plain arrays (your own data).
+
+        ``observations`` ``(T, ...)`` and ``actions`` ``(T, act_dim)`` (or ``(T,)`` integer
+        actions for a Discrete space); ``episode_lengths`` splits the ``T`` rows into
+        episodes (default: one episode). float64 arrays are cast to float32 (one note on
+        stderr). ``env_id`` names the env they fit (``bcgail.train`` fills it in for an
+        env factory); the spaces default to what the arrays show, a Discrete space of
+        ``max(actions) + 1`` actions for integer actions. ``episode_returns`` default to
+        zeros when unknown; ``expert_return`` / ``random_return`` (means) anchor
+        the expert-normalised score. Raises :class:`UserError` for inconsistent arrays.
+        """
+        obs, act = _as_float32(np.asarray(observations), "observations"), np.asarray(actions)
+        discrete = np.issubdtype(act.dtype, np.integer) and act.ndim == 1
+        act = act.astype(np.int64) if discrete else _as_float32(act, "actions")
+        if not discrete and act.ndim == 1:
+            act = act[:, None]
+        lengths = (np.array([len(obs)], np.int64) if episode_lengths is None
+                   else np.asarray(episode_lengths, dtype=np.int64).reshape(-1))
+        returns = (np.zeros(len(lengths)) if episode_returns is None
+                   else np.asarray(episode_returns, dtype=np.float64).reshape(-1))
+        terminated = (np.zeros(len(lengths), bool) if episode_terminated is None
+                      else np.asarray(episode_terminated, dtype=bool).reshape(-1))
+        if observation_space is None:
+            observation_space = gym.spaces.Box(-np.inf, np.inf, obs.shape[1:], obs.dtype)
+        if action_space is None:
+            action_space = (gym.spaces.Discrete(int(act.max()) + 1 if len(act) else 1)
+                            if discrete else gym.spaces.Box(-np.inf, np.inf, act.shape[1:],
+                                                            np.float32))
+        meta: dict[str, Any] = {
+            "format": FORMAT, "version": VERSION, "env_id": env_id or "",
+            "observation_space": describe_space(observation_space),
+            "action_space": describe_space(action_space),
+            "source": source or {"kind": "arrays"}}
+        for key, value in (("expert_return", expert_return), ("random_return", random_return)):
+            if value is not None:
+                meta[key] = {"mean": float(value), "std": 0.0, "episodes": 0}
+        demos = cls(obs, act, lengths, returns, terminated, meta)
+        validate(demos, "Demonstrations.from_arrays", fix="check the arrays")
+        return demos
+
+    @classmethod
+    def load(cls, path: str | Path) -> Demonstrations:
+        """Read a demonstrations ``.npz`` (:func:`load_demos`)."""
+        return load_demos(path)
+
+    def save(self, path: str | Path) -> None:
+        """Write these demonstrations to ``path`` (:func:`save_demos`)."""
+        save_demos(self, path)
 
     @property
     def n_episodes(self) -> int:
@@ -123,10 +190,12 @@ class Demonstrations:
         }
 
 
-def validate(demos: Demonstrations, where: str = "demonstrations") -> None:
-    """Raise :class:`UserError` unless every array and the metadata are consistent."""
+def validate(demos: Demonstrations, where: str = "demonstrations",
+             fix: str = "re-create the file with `bcgail demos collect`") -> None:
+    """Raise :class:`UserError` unless every array and the metadata are consistent;
+    ``fix`` ends the message (how to mend it)."""
     def bad(msg: str) -> UserError:
-        return UserError(f"{where}: {msg}; re-create the file with `bcgail demos collect`")
+        return UserError(f"{where}: {msg}; {fix}")
 
     obs, act, lengths = demos.observations, demos.actions, demos.episode_lengths
     meta = demos.metadata
@@ -260,6 +329,8 @@ def load_demos(path: str | Path) -> Demonstrations:
         raise UserError(f"{path}: metadata must be a JSON object; re-create the file")
     if meta.get("frame_stack") is not None:
         arrays["observations"] = _stacks_from_file(arrays, meta["frame_stack"], path)
+    for key in ("observations", "actions"):
+        arrays[key] = _as_float32(arrays[key], f"{path}: {key}")
     demos = Demonstrations(**arrays, metadata=meta)
     validate(demos, str(path))
     return demos

@@ -89,6 +89,9 @@ class LoopSettings:
     # True: the rollout's rewards come from the reward model as it was before this
     # iteration's update on that same rollout (False: after it, as in the authors' code)
     reward_before_update: bool = False
+    # a time-limit step's advantage: "bootstrap" from V(final obs), or "zero" (the
+    # authors' code; bcgail.learners.gae)
+    truncation: str = "bootstrap"
 
 
 class OnPolicyLoop:
@@ -218,7 +221,7 @@ class OnPolicyLoop:
         t2 = time.perf_counter()
 
         adv, returns = gae(rewards, rollout.values, rollout.next_values, rollout.terminated,
-                           rollout.truncated, s.gamma, s.gae_lambda)
+                           rollout.truncated, s.gamma, s.gae_lambda, s.truncation)
         alpha = self.schedule(j, self.env_steps) if self.schedule is not None else 0.0
         extra = None
         if alpha > 0 and expert_pairs is not None and self.extra_loss is not None:
@@ -251,12 +254,16 @@ class OnPolicyLoop:
                    time_update=t3 - t2)
         return row
 
-    @staticmethod
-    def _batch(r: Rollout, adv: np.ndarray, returns: np.ndarray) -> PolicyBatch:
+    def _batch(self, r: Rollout, adv: np.ndarray, returns: np.ndarray) -> PolicyBatch:
         n = r.size
+        # To the nets' device (a no-op on the CPU): the rollout buffers are NumPy, filled
+        # by the envs, which step on the CPU.
+        device = next(self.agent.policy.parameters()).device
+
+        def put(array: np.ndarray) -> torch.Tensor:
+            return torch.from_numpy(array).to(device)
+
         return PolicyBatch(
-            obs=torch.from_numpy(r.obs.reshape(n, -1)),
-            actions=torch.from_numpy(flat_actions(r.actions)),
-            logp=torch.from_numpy(r.logp.reshape(n)), values=torch.from_numpy(r.values.reshape(n)),
-            advantages=torch.from_numpy(adv.reshape(n)),
-            returns=torch.from_numpy(returns.reshape(n)))
+            obs=put(r.obs.reshape(n, -1)), actions=put(flat_actions(r.actions)),
+            logp=put(r.logp.reshape(n)), values=put(r.values.reshape(n)),
+            advantages=put(adv.reshape(n)), returns=put(returns.reshape(n)))

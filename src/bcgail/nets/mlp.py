@@ -30,6 +30,9 @@ def mlp(sizes: list[int], activation: type[nn.Module] = nn.Tanh, out_gain: float
     return nn.Sequential(*layers)
 
 
+# The activations a config names (``policy_activation``), by name.
+ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
+
 # The activations :func:`numpy_forward` can apply after a linear layer.
 NUMPY_ACTIVATIONS: dict[type[nn.Module], str] = {nn.Tanh: "tanh", nn.ReLU: "relu"}
 

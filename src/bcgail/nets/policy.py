@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -22,9 +23,14 @@ from bcgail.nets.cnn import CNN_SIZES, ImageEncoder
 from bcgail.nets.grid import GridConv, PairedGridConv
 from bcgail.nets.lookup import EgoFeatures, IndexedGrids
 from bcgail.nets.lookup_mlp import LookupNet
-from bcgail.nets.mlp import OneHot, mlp, numpy_forward, numpy_layers, one_hot_numpy
+from bcgail.nets.mlp import (ACTIVATIONS, OneHot, mlp, numpy_forward, numpy_layers,
+                             one_hot_numpy)
 
 LOG_2PI = math.log(2 * math.pi)
+
+# A user's own network for the policy and the value: ``net(in_dim, out_dim)`` returns an
+# ``nn.Module`` from ``(batch, in_dim)`` to ``(batch, out_dim)`` (bcgail.train(net=...)).
+NetFactory = Callable[[int, int], nn.Module]
 
 
 def image_shape(observation_space: gym.Space) -> tuple[int, int, int] | None:
@@ -90,6 +96,11 @@ class ActorCritic(nn.Module):
         image: one uint8 image observation's ``(C, H, W)``: the "cnn" encoder (set by
             itself here; ``encoder`` must be "mlp" or "cnn").
         cnn: the CNN's size for images, "small" or "authors" (:mod:`bcgail.nets.cnn`).
+        activation: the MLPs' activation between layers, a key of
+            :data:`bcgail.nets.mlp.ACTIVATIONS`.
+        net: the user's own policy and value networks in place of the MLPs
+            (:data:`NetFactory`; flat observations only, separate nets): rollouts then
+            run them in torch.
 
     With an image, policy and value share one :class:`ImageEncoder` and each has a linear
     head on its features, as the authors' CNNBase (pytorch-a2c-ppo-acktr); ``hidden`` and
@@ -100,8 +111,12 @@ class ActorCritic(nn.Module):
                  hidden: tuple[int, ...] = (64, 64), shared: bool = False,
                  categories: int | None = None, encoder: str = "mlp",
                  grid: tuple[int, int] | None = None,
-                 image: tuple[int, int, int] | None = None, cnn: str = "small") -> None:
+                 image: tuple[int, int, int] | None = None, cnn: str = "small",
+                 activation: str = "tanh", net: NetFactory | None = None) -> None:
         super().__init__()
+        if net is not None and (encoder != "mlp" or shared or image is not None):
+            raise ValueError("a custom net reads flat observations with separate policy and "
+                             "value nets: use encoder 'mlp', no shared trunk, no images")
         if image is not None:
             if encoder not in ("mlp", "cnn"):
                 raise ValueError(f"image observations take the cnn encoder, not {encoder!r}")
@@ -111,6 +126,8 @@ class ActorCritic(nn.Module):
         self.obs_dim, self.act_dim, self.discrete, self.shared = obs_dim, act_dim, discrete, shared
         self.categories, self.encoder, self.grid = categories, encoder, grid
         self.image, self.cnn = image, (cnn if image is not None else None)
+        self.hidden, self.activation, self.custom_net = tuple(hidden), activation, net is not None
+        act = ACTIVATIONS[activation]
         if encoder == "cnn":
             if image is None or image[0] * image[1] * image[2] != obs_dim:
                 raise ValueError("the cnn encoder needs uint8 image observations (C, H, W)")
@@ -145,13 +162,15 @@ class ActorCritic(nn.Module):
             raise ValueError(f"unknown encoder {encoder!r}; choose one of {ENCODERS}")
         if encoder == "cnn":
             pass  # heads built above
+        elif net is not None:
+            self.actor, self.critic = net(sizes[0], act_dim), net(sizes[0], 1)
         elif shared:
-            trunk = nn.Sequential(*mlp(sizes), nn.Tanh())
+            trunk = nn.Sequential(*mlp(sizes, act), act())
             self.actor = nn.Sequential(trunk, mlp([hidden[-1], act_dim], out_gain=0.01))
             self.critic = nn.Sequential(trunk, mlp([hidden[-1], 1], out_gain=1.0))
         else:
-            self.actor = mlp([*sizes, act_dim], out_gain=0.01)
-            self.critic = mlp([*sizes, 1], out_gain=1.0)
+            self.actor = mlp([*sizes, act_dim], act, out_gain=0.01)
+            self.critic = mlp([*sizes, 1], act, out_gain=1.0)
         if not discrete:
             self.log_std = nn.Parameter(torch.zeros(act_dim))
         # The written-out path's view of the nets, found once: the modules never change
@@ -264,7 +283,8 @@ class ActorCritic(nn.Module):
         a new copy. For a 12x12 lookup net that is about 0.3 ms against 3.4 ms for the
         deep copy, in every iteration.
         """
-        log_std = None if self.discrete else self.log_std.detach().numpy().astype(np.float32)
+        log_std = (None if self.discrete
+                   else self.log_std.detach().cpu().numpy().astype(np.float32))
         # (Not one with a paired convolution: it holds the two encoders' weights joined.)
         if (isinstance(reuse, TorchPolicy) and type(reuse.net) is type(self)
                 and reuse.paired is None):
@@ -277,8 +297,9 @@ class ActorCritic(nn.Module):
                         mine.copy_(theirs)
                 reuse.log_std = log_std
                 return reuse
-        if self.encoder in ("cnn", "ego-mlp"):
-            # A shared CNN, or lookups: TorchPolicy computes both heads' features once.
+        if self.encoder in ("cnn", "ego-mlp") or self.custom_net:
+            # A shared CNN, or lookups: TorchPolicy computes both heads' features once; a
+            # user's own net may hold anything, so it runs as it is.
             return TorchPolicy(copy.deepcopy(self).requires_grad_(False), log_std,
                                self.discrete, None)
         if self.encoder in ("conv", "ego"):
@@ -360,7 +381,7 @@ class TorchPolicy:
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(action, logp, value) for a batch: what :meth:`act` then :meth:`value` give,
         with both encoders in one pass when they are separate."""
-        x = torch.as_tensor(obs)
+        x = torch.as_tensor(obs, device=self.device)
         nets = self.net.lookup_nets()
         if nets is not None:  # the numbers evaluate() will compute at these weights
             rows = self.net.encode.lookup.rows_of(x)  # type: ignore[union-attr]
@@ -373,23 +394,29 @@ class TorchPolicy:
             features_pi = features_v = self.net.encode(x)
         else:
             features_pi, features_v = self.paired(x)
-        out = self.net.actor(features_pi).numpy()
+        out = self.net.actor(features_pi).cpu().numpy()
         action, logp = sample_actions(out, self.log_std, self.discrete, rng, False)
-        return action, logp, self.net.critic(features_v).squeeze(-1).numpy()
+        return action, logp, self.net.critic(features_v).squeeze(-1).cpu().numpy()
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, rng: np.random.Generator, deterministic: bool = False
             ) -> tuple[np.ndarray, np.ndarray]:
         """Sample actions for a batch of normalised observations; return (action, logp)."""
-        x = torch.as_tensor(obs)
+        x = torch.as_tensor(obs, device=self.device)
         nets = self.net.lookup_nets()
         if nets is not None:
             out = lookup_mlp.output(nets[0], self.net.encode.lookup.rows_of(x)).numpy()  # type: ignore[union-attr]
         else:
-            out = self.net.actor(self.net.encode(x)).numpy()
+            out = self.net.actor(self.net.encode(x)).cpu().numpy()
         return sample_actions(out, self.log_std, self.discrete, rng, deterministic)
 
     @torch.no_grad()
     def value(self, obs: np.ndarray) -> np.ndarray:
         """State values for a batch of normalised observations."""
-        return self.net.value(torch.as_tensor(obs)).numpy()
+        return self.net.value(torch.as_tensor(obs, device=self.device)).cpu().numpy()
+
+    @property
+    def device(self) -> torch.device:
+        """Where the copied nets live (a GPU run's rollouts run them there)."""
+        return self.net.log_std.device if not self.discrete else next(
+            self.net.parameters()).device

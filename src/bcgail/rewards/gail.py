@@ -37,7 +37,8 @@ class DiscriminatorConfig:
 def gradient_penalty(net: torch.nn.Module, expert: torch.Tensor, policy: torch.Tensor,
                      generator: torch.Generator | None = None) -> torch.Tensor:
     """``mean((||grad_x d(x_mix)|| - 1)^2)`` at random mixes of expert and policy inputs."""
-    u = torch.rand(expert.shape[0], 1, generator=generator)
+    # Drawn on the CPU (the run's generator), then moved: the same draws on any device.
+    u = torch.rand(expert.shape[0], 1, generator=generator).to(expert.device)
     if isinstance(net, EgoLookupPairNet):  # rows of ids: the net mixes after its lookup
         return net.gradient_penalty(expert, policy, u)
     mix = (u * expert + (1 - u) * policy).requires_grad_(True)
@@ -114,6 +115,8 @@ class GAILDiscriminator:
             (:class:`EgoLookupPairNet`, ``disc_encoder="ego-mlp"``); its rows carry the
             grid's ids, not their one-hot; needs ``grid``, ``obs_categories`` and
             ``action_head``.
+        device: where the net and its input rows live ("cpu", "cuda", ...); the lookup
+            critic is CPU-only.
     """
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
@@ -121,7 +124,11 @@ class GAILDiscriminator:
                  obs_categories: int | None = None, grid: tuple[int, int] | None = None,
                  image: tuple[int, int, int] | None = None, cnn: str = "small",
                  action_head: bool = False, state_only: bool = False,
-                 egocentric: bool = False, lookup: bool = False) -> None:
+                 egocentric: bool = False, lookup: bool = False,
+                 device: str | torch.device = "cpu") -> None:
+        self.device = torch.device(device)
+        if lookup and self.device.type != "cpu":
+            raise ValueError("the lookup critic (disc_encoder ego-mlp) runs on the CPU only")
         if lookup and (grid is None or obs_categories is None or not action_head
                        or egocentric):
             raise ValueError("a lookup critic needs a grid of object ids and action_head")
@@ -159,6 +166,7 @@ class GAILDiscriminator:
             self.net = ActionHead(mlp([state_dim, h, h, act_dim]), state_dim)
         else:
             self.net = mlp([state_dim + act_dim, h, h, 1])
+        self.net.to(self.device)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.lr, fused=True)
         self._expert_cache: tuple[Pairs, torch.Tensor] | None = None
         self._replay: list[torch.Tensor] = []
@@ -191,7 +199,7 @@ class GAILDiscriminator:
         # Equal-sized expert and policy minibatches (the penalty mixes them row by row).
         bs = min(self.config.batch_size, len(x_p), len(x_e))
         written_out = self._written_out()
-        total = torch.zeros(())
+        total = torch.zeros((), device=self.device)
         steps = 0
         for _ in range(self.epochs_at(iteration)):
             # One pass over the smaller side: zip stops at its last full minibatch.
@@ -254,14 +262,16 @@ class GAILDiscriminator:
                 raise ValueError("an image discriminator needs the uint8 pixels, unfiltered")
             pixels = torch.from_numpy(np.ascontiguousarray(pairs.obs)).reshape(len(pairs), -1)
             net: ImagePairNet = self.net  # type: ignore[assignment]
-            return ImagePairRows.from_pixels(pixels, action_tensor(pairs, self.n_actions),
-                                             self.image, net.pool)
+            return ImagePairRows.from_pixels(
+                pixels.to(self.device), action_tensor(pairs, self.n_actions).to(self.device),
+                self.image, net.pool)
         if self.lookup:
             ids = torch.as_tensor(pairs.obs, dtype=torch.float32).reshape(len(pairs), -1)
             # Their table rows found once for the iteration's minibatches and summary.
             return IndexedGrids.of(torch.cat([ids, action_tensor(pairs, self.n_actions)], dim=1),
                                    self.net.lookup)  # type: ignore[arg-type]
-        return pairs_tensor(pairs, self.n_actions, self.obs_categories, self.egocentric)
+        return pairs_tensor(pairs, self.n_actions, self.obs_categories,
+                            self.egocentric).to(self.device)
 
     def _net_all(self, x: torch.Tensor | ImagePairRows | IndexedGrids) -> torch.Tensor:
         """The net on every row of ``x``; image rows in chunks of :data:`IMAGE_CHUNK`."""
@@ -295,7 +305,7 @@ class GAILDiscriminator:
 
     def reward(self, policy: Pairs, env_rewards: np.ndarray) -> np.ndarray:
         """``-log(1 - D(s, a)) = softplus(d(s, a))``."""
-        return F.softplus(self.logits(policy)).numpy().astype(np.float32)
+        return F.softplus(self.logits(policy)).cpu().numpy().astype(np.float32)
 
     def state_dict(self) -> dict:
         """Network and optimiser state."""

@@ -41,5 +41,5 @@ class LogDReward(GAILDiscriminator):
 
     def reward(self, policy: Pairs, env_rewards: np.ndarray) -> np.ndarray:
         """``r_env + coef * log D(s, a)``, with ``log D = -softplus(-d)``."""
-        log_d = -F.softplus(-self.logits(policy)).numpy().astype(np.float64)
+        log_d = -F.softplus(-self.logits(policy)).cpu().numpy().astype(np.float64)
         return (env_rewards + self.coef * log_d).astype(np.float32)

@@ -59,6 +59,9 @@ class RunResult:
     # the code the run used (config.json's provenance): a short commit, "+dirty" when the
     # checkout had uncommitted changes, None for runs that predate provenance
     commit: str | None = None
+    # the return of each evaluation during training (eval_every; NaN in the iterations
+    # without one), or None for a run without them
+    evals: np.ndarray | None = None
 
     @property
     def trains_in_env(self) -> bool:
@@ -80,7 +83,7 @@ def _read_curve(path: Path) -> dict[str, np.ndarray]:
         return float(row[key]) if row.get(key) else missing
 
     cols: dict[str, list[float]] = {k: [] for k in ("steps", "curve", "episodes", "alpha",
-                                                     "disc_acc")}
+                                                     "disc_acc", "evals")}
     with open(path, newline="") as f:
         for row in csv.DictReader(f):
             if not row.get("env_steps"):
@@ -91,6 +94,7 @@ def _read_curve(path: Path) -> dict[str, np.ndarray]:
             cols["alpha"].append(number(row, "alpha", np.nan))
             cols["disc_acc"].append((number(row, "disc_acc_expert", np.nan)
                                      + number(row, "disc_acc_policy", np.nan)) / 2)
+            cols["evals"].append(number(row, "eval_return", np.nan))
     return {k: np.asarray(v) for k, v in cols.items()}
 
 
@@ -116,7 +120,8 @@ def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]
                                  c["steps"], c["curve"], int(config["steps"]), c["episodes"],
                                  c["alpha"], c["disc_acc"],
                                  final.get("random_gaussian_return"),
-                                 run_commit(config)))
+                                 run_commit(config),
+                                 c["evals"] if np.isfinite(c["evals"]).any() else None))
     return meta, results, missing
 
 
@@ -494,6 +499,44 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
     return paths
 
 
+def plot_evaluations(results: list[RunResult], tasks: list[str], methods: list[str],
+                     out: Path) -> list[Path]:
+    """One figure per task whose runs evaluated during training (``eval_every``): the
+    evaluation return against env steps, mean over seeds with a min-max band; none for
+    tasks without such runs."""
+    plt = _pyplot()
+    paths = []
+    for task in tasks:
+        present = [(m, [r for r in _runs(results, task, m) if r.evals is not None])
+                   for m in methods]
+        present = [(m, runs) for m, runs in present if runs]
+        if not present:
+            continue
+        fig, ax = plt.subplots(figsize=(6.4, 4))
+        anchors = None
+        for method, runs in present:
+            anchors = anchors or (runs[0].expert, runs[0].random)
+            steps, values = _stack(runs, [r.evals for r in runs])  # type: ignore[misc]
+            keep = np.isfinite(values).all(axis=0)
+            colour = method_colour(method)
+            ax.plot(steps[keep], values[:, keep].mean(axis=0), color=colour, marker="o",
+                    markersize=3, linewidth=_line_width(method),
+                    label=f"{method} ({_seeds(len(runs))})")
+            ax.fill_between(steps[keep], values[:, keep].min(axis=0),
+                            values[:, keep].max(axis=0), color=colour, alpha=0.15,
+                            linewidth=0)
+        if anchors and anchors[0] is not None:
+            ax.axhline(anchors[0], color="k", linestyle="--", linewidth=1, label="expert")
+            ax.axhline(anchors[1], color="grey", linestyle=":", linewidth=1, label="random")
+        _steps_axis(ax)
+        ax.set_ylabel("evaluation return\n(fixed-seed episodes during training)")
+        ax.set_title(f"{task}\n{_band_text(False)}", fontsize=9)
+        _legend_outside(ax)
+        paths.append(_save(fig, out / f"eval-{task}.png"))
+        plt.close(fig)
+    return paths
+
+
 def plot_signals(results: list[RunResult], tasks: list[str], methods: list[str], out: Path
                  ) -> list[Path]:
     """One figure per task: alpha (the BC weight) and the discriminator's accuracy (mean
@@ -754,6 +797,12 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
               f"Training return per task ({_band_text(per_seed)}; the legend gives each "
               "method's number of seeds). Each figure is also an SVG of the same name.", ""]
     lines += [f"![{p.stem}]({p.name})" for p in figures] + [""]
+    evaluations = plot_evaluations(results, tasks, methods, out)
+    if evaluations:
+        lines += ["## Evaluation during training", "",
+                  "The return of the evaluations during training (`eval_every`: the same "
+                  f"seeds each time) against env steps; {_band_text(False)}.", ""]
+        lines += [f"![{p.stem}]({p.name})" for p in evaluations] + [""]
     signals = plot_signals(results, tasks, methods, out)
     if signals:
         lines += ["## Alpha and discriminator accuracy", "",
