@@ -345,6 +345,16 @@ def run(prep: Prepared, on_iteration: Callable[[dict[str, Any]], None] | None = 
     result = evaluate(agent, prep.env_id, cfg.eval_episodes,
                       deterministic=cfg.eval_deterministic, on_episode=on_eval)
     final = final_record(result, demos, cfg.eval_deterministic)
+    # Both evaluation modes, on the same seeds: the paper scores sampled actions, and a
+    # mean-action score is what many libraries report. The top level is the headline
+    # (eval_deterministic's mode); "modes" holds both.
+    other = evaluate(agent, prep.env_id, cfg.eval_episodes,
+                     deterministic=not cfg.eval_deterministic)
+    records = {cfg.eval_deterministic: {k: v for k, v in final.items() if k != "deterministic"},
+               not cfg.eval_deterministic: {
+                   k: v for k, v in final_record(other, demos, not cfg.eval_deterministic).items()
+                   if k != "deterministic"}}
+    final["modes"] = {"sampled": records[False], "mean_action": records[True]}
     final.update(env_steps=env_steps, train_time_s=train_time,
                  # The loop's time over every attempt: a resumed (or continued) run's
                  # steps/s counts all its steps against all the time they took.

@@ -52,6 +52,10 @@ def test_train_returns_run_and_policy_predicts_like_sb3(tmp_path: Path) -> None:
     assert seen == [0, 1] and [r["iteration"] for r in run.metrics] == [0.0, 1.0]
     assert run.final["episodes"] == 2 and len(run.final["returns"]) == 2
     assert run.evaluations == [] and run.best_policy is None
+    # both evaluation modes on the same seeds; the headline is the sampled one
+    modes = run.final["modes"]
+    assert modes["sampled"]["returns"] == run.final["returns"]
+    assert len(modes["mean_action"]["returns"]) == 2
     policy = run.policy
     obs, _ = gym.make("CartPole-v1").reset(seed=0)
     action, state = policy.predict(obs, deterministic=True)
@@ -364,3 +368,15 @@ def test_examples_run(tmp_path: Path, example: str) -> None:
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip(), "an example prints what it did"
+
+
+def test_video_every_writes_short_gifs(tmp_path: Path) -> None:
+    pytest.importorskip("pygame")  # CartPole draws its frames with pygame
+    run = bcgail.train(env="CartPole-v1", video_every=2, out=tmp_path / "v", tensorboard=False,
+                       **{**TINY, "steps": 4096})
+    gifs = sorted(p.name for p in (run.directory / "videos").iterdir())
+    assert gifs == ["iter000002.gif", "iter000004.gif"]
+    import imageio.v3 as iio
+
+    frames = iio.imread(run.directory / "videos" / "iter000002.gif")
+    assert 8 <= len(frames) <= 200 and frames.shape[-1] == 3

@@ -75,6 +75,16 @@ def test_plain_lines_when_not_a_terminal() -> None:
     assert quiet.getvalue() == ""
 
 
+def test_alpha_only_where_it_applies_and_the_evaluation_when_present() -> None:
+    out = io.StringIO()
+    bar = RunProgress(500, 5, Warmup(), quiet=False, stream=out, tty=False, show_alpha=False)
+    bar({**_row(0, 1.0), "eval_return": 12.25})
+    bar(_row(1, 1.0))
+    first, second = out.getvalue().splitlines()
+    assert "alpha" not in first and "eval 12.2" in first
+    assert "eval" not in second
+
+
 def test_epoch_and_eval_lines() -> None:
     out = io.StringIO()
     bc = EpochProgress(1000, 10, quiet=False, log_every=1, stream=out, tty=False)
