@@ -1,11 +1,15 @@
 """Keep a suite's finished runs small enough to commit beside its report.
 
-A suite directory holds checkpoints, policies and TensorBoard logs (megabytes per run) that
-a report does not need. :func:`save_runs` copies what it does need, for each finished run
-(``config.json``, ``final.json``, ``metrics.csv`` and BC's ``bc_history.csv``), with the
-suite's ``.suite/`` description, into a directory that is itself a suite directory:
+A suite directory holds checkpoints and TensorBoard logs (megabytes per run) that a
+report does not need. :func:`save_runs` copies what it does need, for each finished run
+(``config.json``, ``final.json``, ``metrics.csv`` and BC's ``bc_history.csv``), and the
+trained agent (``policy.pt``: weights and observation filter, about 50 kB for the MuJoCo
+MLPs; ``policy_best.pt`` too where the run evaluated during training), with the suite's
+``.suite/`` description, into a directory that is itself a suite directory:
 
 - ``bcgail report ARCHIVE`` rebuilds the report from it;
+- ``bcgail eval ARCHIVE/ENV/METHOD/seedK`` re-evaluates a published agent (``--video``
+  too), from any clone;
 - copied back into a runner's ``--out`` (``cp -r ARCHIVE/. OUT/``), it lets ``bcgail run``
   skip those runs and do only the rest, on another machine or in a later session.
 """
@@ -18,8 +22,10 @@ from pathlib import Path
 
 from bcgail.errors import UserError
 
-# What a finished run keeps: enough for the report and for the runner to count it done.
-RUN_FILES = ("config.json", "final.json", "metrics.csv", "bc_history.csv")
+# What a finished run keeps: enough for the report, for the runner to count it done, and
+# to act again (the published agent).
+RUN_FILES = ("config.json", "final.json", "metrics.csv", "bc_history.csv", "policy.pt",
+             "policy_best.pt")
 
 
 def save_runs(root: Path, dest: Path) -> list[str]:

@@ -415,7 +415,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="draw every seed's training curve instead of a min-max band")
     rp.add_argument("--save-runs", default=None, metavar="ARCHIVE",
                     help="also copy each finished run's small files (config, final "
-                         "evaluation, metrics; no checkpoints) into ARCHIVE, a suite "
+                         "evaluation, metrics, the trained policy; no checkpoints) into "
+                         "ARCHIVE, a suite "
                          "directory to commit beside the report: `bcgail report ARCHIVE` "
                          "rebuilds it, and `cp -r ARCHIVE/. OUT/` lets `bcgail run` resume "
                          "the grid elsewhere (one DIR only)")

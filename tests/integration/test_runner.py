@@ -172,7 +172,12 @@ def test_a_grid_run_in_stages_keeps_every_stage_and_travels_as_an_archive(
     assert "saved 4 finished runs" in proc.stdout
     assert "| gail-a2c |" in (out / "report.md").read_text()
     kept = sorted(p.name for p in archive.rglob("*") if p.is_file() and ".suite" not in p.parts)
-    assert kept == sorted(["config.json", "final.json", "metrics.csv"] * 4)
+    assert kept == sorted(["config.json", "final.json", "metrics.csv", "policy.pt"] * 4)
+    # A published agent evaluates from the archive, its anchors from its final.json.
+    seed_dir = next(p.parent for p in archive.rglob("policy.pt"))
+    proc = bcgail("eval", str(seed_dir), "--episodes", "2", "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert len(json.loads(proc.stdout)["returns"]) == 2
     # The archive is a suite directory: it reports, and a runner given it skips its runs.
     proc = bcgail("report", str(archive), "--out", str(tmp_path / "rebuilt"))
     assert proc.returncode == 0, proc.stderr
