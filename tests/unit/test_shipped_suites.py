@@ -19,7 +19,7 @@ def test_the_documented_suites_are_shipped() -> None:
     for name in ("paper-mujoco", "paper-mujoco-controls", "mujoco-lite", "ablation-alpha",
                  "frozen-discriminator",
                  "ablation-alpha-lite", "frozen-discriminator-lite", "keydoor",
-                 "keydoor-lite", "tiny"):
+                 "keydoor-lite", "tiny", "tiny-imitation"):
         assert name in SHIPPED
 
 
@@ -95,3 +95,21 @@ def test_controls_suite_holds_the_authors_behaviours() -> None:
             assert r.config.algo == "gail" and r.config.frozen_discriminator
         else:
             assert r.config.algo == "bc-pretrain-gail" and r.config.pretrain_obs == "raw"
+
+
+def test_paper_mujoco_is_the_papers_grid() -> None:
+    # method.md sections 5-6: the authors' budgets, 4 expert trajectories, the six
+    # methods, 3 seeds, 20 evaluation episodes with sampled actions.
+    budgets = {"Hopper-v5": 1_000_000, "Reacher-v5": 2_000_000, "Ant-v5": 3_000_000,
+               "HalfCheetah-v5": 3_000_000, "Walker2d-v5": 3_000_000}
+    suite = load_suite("paper-mujoco")
+    runs = suite.runs
+    assert {r.config.env for r in runs} == set(budgets)
+    assert {r.config.algo for r in runs} == {"bc", "gail", "bc-pretrain-gail", "red", "sail",
+                                            "bc-gail"}
+    assert len(runs) == 5 * 6 * 3 and {r.config.seed for r in runs} == {0, 1, 2}
+    for r in runs:
+        assert r.config.steps == budgets[r.config.env], r.key
+        assert r.config.n_demos == 4 and r.config.eval_episodes == 20, r.key
+        assert not r.config.eval_deterministic, r.key
+        assert r.config.lr_horizon in (None, r.config.steps), r.key
