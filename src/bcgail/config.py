@@ -442,8 +442,6 @@ class TrainConfig:
                 isinstance(k, str) for k in self.env_kwargs):
             raise UserError("--env-kwargs takes KEY=VALUE pairs (a JSON object in "
                             "config.json)")
-        from bcgail.rewards.dropped import parse_columns
-
         parse_columns(self.disc_obs_drop)
         if not re.fullmatch(DEVICE_PATTERN, str(self.device)):
             raise UserError(f"--device must be auto, cpu, cuda or cuda:K, got "
@@ -451,3 +449,27 @@ class TrainConfig:
         if self.critic == "potential" and self.disc_action_input == "head":
             raise UserError("--critic potential reads the state alone; drop --set "
                             "disc_action_input=head")
+
+
+def parse_columns(spec: str, width: int | None = None) -> list[slice]:
+    """``"27:"`` / ``"0:3,10:12"`` / ``"5"`` as slices of observation columns;
+    :class:`UserError` for anything else (or a range past ``width``, when given)."""
+    out: list[slice] = []
+    for part in (p.strip() for p in spec.split(",")):
+        if not part:
+            continue
+        start, sep, stop = part.partition(":")
+        try:
+            lo = int(start) if start else 0
+            hi = (int(stop) if stop else None) if sep else lo + 1
+        except ValueError:
+            raise UserError(f"--set disc_obs_drop={spec}: write column ranges such as 27: "
+                            "or 0:3,10:12") from None
+        if lo < 0 or (hi is not None and hi <= lo):
+            raise UserError(f"--set disc_obs_drop={spec}: {part} is an empty or negative "
+                            "range")
+        if width is not None and (lo >= width or (hi is not None and hi > width)):
+            raise UserError(f"--set disc_obs_drop={spec}: {part} lies outside the "
+                            f"{width} observation columns")
+        out.append(slice(lo, hi))
+    return out

@@ -22,7 +22,7 @@ from bcgail.algos.registry import Method, resolve
 from bcgail.atomic import can_create, write_atomic, write_json_atomic
 from bcgail.checkpoint import (CHECKPOINT, check_resumable, load_resume_checkpoint,
                                save_checkpoint)
-from bcgail.config import GRID_ENCODERS, TrainConfig
+from bcgail.config import GRID_ENCODERS, TrainConfig, parse_columns
 from bcgail.data.demonstrations import Demonstrations, check_fits_env, load_demos, save_demos
 from bcgail.envs import make_env, make_vec_env
 from bcgail.envs.factory import env_with_kwargs
@@ -42,7 +42,7 @@ from bcgail.periodic_eval import EVAL_COLUMNS, PeriodicEvaluation
 from bcgail.rewards.background import BackgroundRewardModel
 from bcgail.rewards.base import EnvReward, Pairs
 from bcgail.rewards.gail import DiscriminatorConfig, GAILDiscriminator
-from bcgail.rewards.dropped import DroppedObservations, parse_columns
+from bcgail.rewards.dropped import DroppedObservations
 from bcgail.rewards.log_d import LogDReward
 from bcgail.rewards.potential import PotentialShaping
 from bcgail.rewards.red import RED, SAIL, REDConfig

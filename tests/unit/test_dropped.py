@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+from bcgail.config import parse_columns
 from bcgail.errors import UserError
 from bcgail.rewards.base import Pairs
-from bcgail.rewards.dropped import DroppedObservations, parse_columns
+from bcgail.rewards.dropped import DroppedObservations
 
 
 class Recorder:
