@@ -745,9 +745,10 @@ def cmd_demos_info(args: argparse.Namespace) -> int:
     r = s["return"]
     print(f"return:        {r['mean']:.2f} +- {r['std']:.2f} (min {r['min']:.2f}, "
           f"max {r['max']:.2f})")
-    labels = {"expert_return": "expert_return", "random_return": "random_return",
-              "random_gaussian_return": "random_gauss"}
-    notes = {"random_return": " (uniform-random actions: the anchor of our normalised score)",
+    labels = {"expert_return": "expert_return", "expert_return_sampled": "expert_sample",
+              "random_return": "random_return", "random_gaussian_return": "random_gauss"}
+    notes = {"expert_return_sampled": " (the same expert and starts with sampled actions)",
+             "random_return": " (uniform-random actions: the anchor of our normalised score)",
              "random_gaussian_return": " (the untrained Gaussian policy, std 1, unclipped: "
                                        "the paper's Random row)"}
     for key, label in labels.items():

@@ -62,6 +62,9 @@ class RunResult:
     # the return of each evaluation during training (eval_every; NaN in the iterations
     # without one), or None for a run without them
     evals: np.ndarray | None = None
+    # the expert's return with sampled actions, where the demos were recorded with mean
+    # actions and carry it (``expert_return_sampled``)
+    expert_sampled: float | None = None
 
     @property
     def trains_in_env(self) -> bool:
@@ -98,6 +101,28 @@ def _read_curve(path: Path) -> dict[str, np.ndarray]:
     return {k: np.asarray(v) for k, v in cols.items()}
 
 
+def _sampled_expert(final: dict[str, Any], config: dict[str, Any]) -> float | None:
+    """The sampled-action expert's return of a run: from its ``final.json``, else from its
+    demos' metadata. A run of the shipped demos reads them here, wherever it ran (the
+    path it recorded is another machine's), as their arrays have not changed since."""
+    from bcgail.data.demonstrations import read_metadata
+    from bcgail.shipped import shipped_demos
+
+    if final.get("expert_return_sampled") is not None:
+        return float(final["expert_return_sampled"])
+    path, env = config.get("demos"), config.get("env")
+    if not isinstance(path, str):
+        return None
+    meta = None
+    if env and Path(path).parts[-3:] == ("assets", env, "demos.npz"):
+        shipped = shipped_demos(env)
+        meta = read_metadata(shipped) if shipped is not None else None
+    elif Path(path).is_file():
+        meta = read_metadata(path)
+    entry = (meta or {}).get("expert_return_sampled")
+    return float(entry["mean"]) if entry else None
+
+
 def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]]:
     """The suite's description, its finished runs, and the keys of unfinished ones."""
     meta_path = root / ".suite" / "suite.json"
@@ -121,7 +146,8 @@ def load_results(root: Path) -> tuple[dict[str, Any], list[RunResult], list[str]
                                  c["alpha"], c["disc_acc"],
                                  final.get("random_gaussian_return"),
                                  run_commit(config),
-                                 c["evals"] if np.isfinite(c["evals"]).any() else None))
+                                 c["evals"] if np.isfinite(c["evals"]).any() else None,
+                                 _sampled_expert(final, config)))
     return meta, results, missing
 
 
@@ -152,13 +178,14 @@ def _runs(results: list[RunResult], task: str, method: str) -> list[RunResult]:
 
 def _share_anchors(results: list[RunResult]) -> None:
     """Runs without demonstrations (an RL baseline) take their task's anchors."""
-    anchors: dict[str, tuple[float, float, float | None]] = {}
+    anchors: dict[str, tuple[float, float, float | None, float | None]] = {}
     for r in results:
         if r.expert is not None and r.random is not None:
-            anchors.setdefault(r.task, (r.expert, r.random, r.random_gaussian))
+            anchors.setdefault(r.task, (r.expert, r.random, r.random_gaussian,
+                                        r.expert_sampled))
     for r in results:
         if (r.expert is None or r.random is None) and r.task in anchors:
-            r.expert, r.random, r.random_gaussian = anchors[r.task]
+            r.expert, r.random, r.random_gaussian, r.expert_sampled = anchors[r.task]
 
 
 def _pick(wanted: Sequence[str] | None, present: list[str], what: str) -> list[str]:
@@ -630,13 +657,15 @@ def plot_profiles(scores: dict[str, np.ndarray], out: Path, reps: int = 2000, se
     return path
 
 
-def _gaussian_normalised(r: RunResult) -> float:
+def _gaussian_normalised(r: RunResult, sampled_expert: bool = False) -> float:
     """The run's final mean return normalised with the untrained-policy anchor (the
-    paper's Random row), or with the uniform one when its demos predate that anchor."""
+    paper's Random row), or with the uniform one when its demos predate that anchor;
+    ``sampled_expert``: against the expert's sampled-action return (NaN without it)."""
     random = r.random_gaussian if r.random_gaussian is not None else r.random
-    if r.expert is None or random is None or r.expert == random:
+    expert = r.expert_sampled if sampled_expert else r.expert
+    if expert is None or random is None or expert == random:
         return math.nan
-    return float(normalized_score(float(np.mean(r.returns)), r.expert, random))
+    return float(normalized_score(float(np.mean(r.returns)), expert, random))
 
 
 def paper_section(results: list[RunResult], tasks: list[str], methods: list[str]
@@ -657,9 +686,10 @@ def paper_section(results: list[RunResult], tasks: list[str], methods: list[str]
         return [f"| {m} | " + " | ".join(cell(t, m) for t in shown) + " |" for m in methods
                 if any(paper(t, m) is not None for t in shown)]
 
-    def normalised_cell(task: str, method: str) -> str:
+    def normalised_cell(task: str, method: str, sampled_expert: bool = False) -> str:
         runs = _runs(results, task, method)
-        ours = np.mean([_gaussian_normalised(r) for r in runs]) if runs else math.nan
+        ours = np.mean([_gaussian_normalised(r, sampled_expert) for r in runs]) if runs \
+            else math.nan
         uniform = any(r.random_gaussian is None for r in runs)
         return (f"{_fmt(float(ours), 2)}{'*' if uniform else ''} / "
                 f"{_fmt(paper_normalised(task, method), 2)}")
@@ -669,20 +699,33 @@ def paper_section(results: list[RunResult], tasks: list[str], methods: list[str]
         return (f"{_fmt(float(np.mean(pooled))) if pooled else 'n/a'} / "
                 f"{_fmt(paper_return(task, method))}")
 
-    lines = ["## Beside the paper (expert-normalised: ours / the paper's table)", "", *head,
-             *rows(paper_normalised, normalised_cell)]
+    sampled = all(r.expert_sampled is not None for r in results if r.task in shown)
+    lines = ["## Beside the paper (expert-normalised: ours / the paper's table)", ""]
+    if sampled:
+        lines += ["Against the expert's return with sampled actions (the headline): the "
+                  "paper's expert row is the return of its demonstrations, which the authors "
+                  "most likely recorded with sampled actions, and both sides score imitators "
+                  "with sampled actions, so this scores expert and imitators alike. Ours were "
+                  "recorded with mean actions; their sampled-action return is in their "
+                  "metadata.", "", *head,
+                  *rows(paper_normalised, lambda t, m: normalised_cell(t, m, True)), "",
+                  "Against the expert's mean-action return (the demos' own return):", ""]
+    lines += [*head, *rows(paper_normalised, normalised_cell)]
     lines += ["", "Random = the untrained Gaussian policy (std 1, unclipped actions) on both "
               "sides, as the paper's Random row; * = our demos lack that anchor, so the "
               "uniform-random one is used.", "",
               "Raw mean returns (ours / the paper's; the experts and random policies differ, "
               "so compare the normalised scores above):", "", *head,
              *rows(paper_return, raw_cell)]
-    for label, row in (("expert", "Expert"), ("random (untrained policy)", "Random")):
+    labels = [("expert (mean actions)", "Expert", "expert"),
+              ("random (untrained policy)", "Random", "random_gaussian")]
+    if sampled:
+        labels.insert(1, ("expert (sampled actions)", "Expert", "expert_sampled"))
+    for label, row, field in labels:
         cells = []
         for task in shown:
             r = next(r for r in results if r.task == task)
-            ours = r.expert if row == "Expert" else r.random_gaussian
-            cells.append(f"{_fmt(ours)} / {_fmt(paper_return(task, row))}")
+            cells.append(f"{_fmt(getattr(r, field))} / {_fmt(paper_return(task, row))}")
         lines.append(f"| *{label}* | " + " | ".join(cells) + " |")
     lines += ["", "The paper's experts are stronger than ours on most tasks, and its budgets "
               "are 1M (Hopper, Car Racing), 2M (Reacher) and 3M steps; a suite with smaller "

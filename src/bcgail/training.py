@@ -383,6 +383,15 @@ def final_record(result: EvalResult, demos: Demonstrations | None, deterministic
             record.update(random_gaussian_return=gauss["mean"],
                           normalized_score_gaussian=normalized_score(
                               result.mean, expert["mean"], gauss["mean"]))
+        sampled = meta.get("expert_return_sampled")
+        if sampled:
+            # Demos recorded with mean actions: the expert scored as the imitators are.
+            record.update(expert_return_sampled=sampled["mean"],
+                          normalized_score_sampled_expert=normalized_score(
+                              result.mean, sampled["mean"], random["mean"]))
+            if gauss:
+                record["normalized_score_gaussian_sampled_expert"] = normalized_score(
+                    result.mean, sampled["mean"], gauss["mean"])
     return record
 
 

@@ -47,6 +47,14 @@ def test_expert_collect_info_train_eval_end_to_end(tiny_expert: Path, tmp_path: 
     assert proc.returncode == 0, proc.stderr
     assert "over 2 episodes" in proc.stdout and "normalised score" in proc.stdout
     assert final["episodes"] == 1
+    # Recorded with mean actions: the expert's sampled-action return rides along (the same
+    # starts), and the run is scored against it too.
+    anchor = summary["expert_return_sampled"]
+    assert anchor["episodes"] == 3
+    assert final["expert_return_sampled"] == pytest.approx(anchor["mean"])
+    assert final["normalized_score_sampled_expert"] == pytest.approx(
+        (final["return_mean"] - final["random_return"])
+        / (anchor["mean"] - final["random_return"]))
 
 
 @pytest.fixture

@@ -36,7 +36,8 @@ def test_paper_section_sets_our_scores_beside_theirs() -> None:
     # The raw table: our pooled mean (1500, 1500, 2100, 2100) beside the paper's 3554.
     assert [line for line in lines if line.startswith("| bc-gail")][1] == \
         "| bc-gail | 1800.0 / 3554.0 |"
-    assert "| *expert* | 3000.0 / 3593.0 |" in lines
+    assert "| *expert (mean actions)* | 3000.0 / 3593.0 |" in lines
+    assert not any("sampled actions" in line for line in lines)  # no such anchor here
     assert not any(line.startswith("| mine") for line in lines)  # not in the paper
     # With the untrained-policy anchor (the paper's definition of random) ours uses it:
     # (1500 - (-600)) / (3000 - (-600)) = 0.583, (2100 + 600) / 3600 = 0.75.
@@ -45,6 +46,14 @@ def test_paper_section_sets_our_scores_beside_theirs() -> None:
     lines = paper_section(results, ["Hopper-v5"], ["bc-gail"])
     assert next(line for line in lines if line.startswith("| bc-gail")) == \
         "| bc-gail | 0.67 / 0.99 |"
+    # With the expert's sampled-action return (2400) the headline table uses it first:
+    # (1500 + 600) / 3000 = 0.7, (2100 + 600) / 3000 = 0.9; the mean-action one follows.
+    for r in results:
+        r.expert_sampled = 2400.0
+    lines = paper_section(results, ["Hopper-v5"], ["bc-gail"])
+    rows = [line for line in lines if line.startswith("| bc-gail")]
+    assert rows[:2] == ["| bc-gail | 0.80 / 0.99 |", "| bc-gail | 0.67 / 0.99 |"]
+    assert "| *expert (sampled actions)* | 2400.0 / 3593.0 |" in lines
     cartpole = [RunResult("CartPole-v1", "gail", 0, [1.0], 2.0, 0.0, np.array([1]),
                           np.array([1.0]), 1)]
     assert paper_section(cartpole, ["CartPole-v1"], ["gail"]) == []

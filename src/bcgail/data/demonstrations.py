@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 import sys
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -184,6 +185,7 @@ class Demonstrations:
                        "min": float(r.min()), "max": float(r.max())},
             "terminated_episodes": int(self.episode_terminated.sum()),
             "expert_return": self.metadata.get("expert_return"),
+            "expert_return_sampled": self.metadata.get("expert_return_sampled"),
             "random_return": self.metadata.get("random_return"),
             "random_gaussian_return": self.metadata.get("random_gaussian_return"),
             "source": self.metadata.get("source"),
@@ -334,6 +336,17 @@ def load_demos(path: str | Path) -> Demonstrations:
     demos = Demonstrations(**arrays, metadata=meta)
     validate(demos, str(path))
     return demos
+
+
+def read_metadata(path: str | Path) -> dict[str, Any] | None:
+    """The metadata of a demonstrations file without loading its arrays, or None where the
+    file is missing or unreadable (a report reads the anchors of many runs' demos)."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            meta = json.loads(str(npz["metadata"]))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+    return meta if isinstance(meta, dict) else None
 
 
 def stack_frames(frames: np.ndarray, lengths: np.ndarray, k: int) -> np.ndarray:

@@ -118,9 +118,31 @@ def collect_demos(agent: Agent, env_id: str, episodes: int, seed: int = 0,
         raise UserError(f"the expert observes shape {agent.obs_shape} but {env_id} gives "
                         f"{env.observation_space.shape}; pass the env the expert was trained on")
     act = agent_actor(agent, env, np.random.default_rng(seed), deterministic)
-    return record_demos(env_id, act, episodes, seed,
-                        {"kind": "bcgail-expert", "deterministic": deterministic,
-                         **(source or {})}, random_episodes)
+    demos = record_demos(env_id, act, episodes, seed,
+                         {"kind": "bcgail-expert", "deterministic": deterministic,
+                          **(source or {})}, random_episodes)
+    return with_sampled_expert_anchor(demos, agent, episodes) if deterministic else demos
+
+
+def with_sampled_expert_anchor(demos: Demonstrations, agent: Agent,
+                               episodes: int | None = None) -> Demonstrations:
+    """``demos`` recorded with mean actions, with the expert's return under sampled actions
+    added to the metadata (``expert_return_sampled``: the same starts, episode ``k`` seeded
+    ``seed + k``) and nothing else changed.
+
+    The paper's expert row is the return of its demonstrations, which the authors most
+    likely recorded with sampled actions, and its imitators are scored with sampled
+    actions: against that anchor, ours are scored the same way.
+    """
+    meta = demos.metadata
+    env_id, seed = meta["env_id"], int(meta.get("source", {}).get("seed", 0))
+    episodes = demos.n_episodes if episodes is None else episodes
+    env = make_env(env_id)
+    act = agent_actor(agent, env, np.random.default_rng(seed), False)
+    result, _ = run_episodes(env, act, episodes, seed)
+    env.close()
+    return dataclasses.replace(demos, metadata={**meta, "expert_return_sampled": {
+        "mean": result.mean, "std": result.std, "episodes": episodes}})
 
 
 def with_gaussian_anchor(demos: Demonstrations, episodes: int = 20) -> Demonstrations:
