@@ -117,7 +117,7 @@ def _add_learner_options(p: argparse.ArgumentParser) -> None:
     d = TrainConfig()
     g = p.add_argument_group(
         "learner (defaults: the paper's PPO settings for MuJoCo; the Key-Door grid world "
-        "has its own, listed in the README)")
+        "has its own, listed in docs/envs/keydoor.md)")
     g.add_argument("--learner", default=None, choices=LEARNERS,
                    help="policy-gradient learner; a2c and reinforce take one pass per rollout "
                         "and reinforce uses Monte-Carlo returns (ppo{grid:learner})")

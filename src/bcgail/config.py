@@ -32,8 +32,14 @@ CARRACING_DEFAULTS: dict[str, Any] = {
     "n_envs": 8, "n_steps": 128, "epochs": 4, "minibatches": 4, "lr": 2.5e-4,
     "lr_schedule": "linear", "clip": 0.1, "entropy_coef": 0.01, "value_coef": 0.5,
     "normalize_reward": True, "disc_batch": 32, "disc_epochs": 5,
-    "disc_warmup_iterations": 0, "n_demos": 20, "steps": 1_000_000, "cnn": "small"}
+    "disc_warmup_iterations": 0, "n_demos": 20, "steps": 1_000_000, "cnn": "small",
+    # the bottom bar (score digits, speed, ABS, steering, gyro: rows 84 to 95) tells
+    # expert from novice by itself; the discriminator sees it black (issue 34)
+    "disc_hide_rows": 84}
 DISC_ACTIONS = ("executed", "sampled")
+# augmentation of the image discriminator's frames, per minibatch: "none", or "shift" (a
+# random translation: replicate-pad, then crop back to size, as DrQ and LAIL do)
+DISC_AUGMENTS = ("none", "shift")
 DISC_ACTION_INPUTS = ("concat", "head", "none")
 CRITIC_CENTRES = ("midpoint", "expert")  # bcgail.rewards.wasserstein.CENTRES
 DISC_REWARD_TIMINGS = ("after", "before")
@@ -85,7 +91,7 @@ def env_defaults(env_id: str) -> dict[str, Any]:
     expert's, which reaching the goal stops), 64-64, one epoch of 256-pair minibatches
     per iteration, no warm-up. Under the REINFORCE learner with the paper's Wasserstein
     critic, or PPO with a critic that reads the action as one more input, GAIL stayed
-    at the random policy's success for 0.5-12M steps (README, "Grid-world results").
+    at the random policy's success for 0.5-12M steps (docs/envs/keydoor.md, "Results").
     Alpha's half-life is 200k env steps (10 iterations of 2k steps would end the BC
     term within 50k steps); 1M steps; the paper's number of expert trajectories for the
     size.
@@ -251,6 +257,14 @@ class TrainConfig:
     # observation columns the reward model (discriminator, RED) sees as 0, e.g. "27:"
     # for Ant-v5's contact forces, which the authors' Ant-v2 gave as zeros ("": none)
     disc_obs_drop: str = ""
+    # the image discriminator: frame rows from this one on read black (None: all shown;
+    # CarRacingFast-v0: 84, its dashboard); "shift" augments its expert and policy frames
+    # by a random translation of up to disc_shift_pad pixels of the full frame; spectral
+    # normalisation of its layers' weights
+    disc_hide_rows: int | None = None
+    disc_augment: str = "none"
+    disc_shift_pad: int = 4
+    disc_spectral_norm: bool = False
     # keyword arguments for gym.make(env, **env_kwargs) (JSON values)
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     # the policy's and the value's MLP: hidden layer sizes and their activation ("tanh"
@@ -371,7 +385,7 @@ class TrainConfig:
                               ("disc_action_input", DISC_ACTION_INPUTS),
                               ("critic_centre", CRITIC_CENTRES),
                               ("disc_reward_timing", DISC_REWARD_TIMINGS),
-                              ("truncation", TRUNCATIONS),
+                              ("truncation", TRUNCATIONS), ("disc_augment", DISC_AUGMENTS),
                               ("optimizer", OPTIMIZERS), ("lr_schedule", LR_SCHEDULES)):
             if getattr(self, name) not in allowed:
                 raise UserError(f"--{name.replace('_', '-')} must be one of "
@@ -443,6 +457,12 @@ class TrainConfig:
             raise UserError("--env-kwargs takes KEY=VALUE pairs (a JSON object in "
                             "config.json)")
         parse_columns(self.disc_obs_drop)
+        if self.disc_hide_rows is not None and self.disc_hide_rows < 0:
+            raise UserError(f"--set disc_hide_rows must be a row index (0 or more) or none, "
+                            f"got {self.disc_hide_rows}")
+        if self.disc_shift_pad < 1:
+            raise UserError(f"--set disc_shift_pad must be at least 1 pixel, got "
+                            f"{self.disc_shift_pad}")
         if not re.fullmatch(DEVICE_PATTERN, str(self.device)):
             raise UserError(f"--device must be auto, cpu, cuda or cuda:K, got "
                             f"{self.device!r}")

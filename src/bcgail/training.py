@@ -268,11 +268,20 @@ def check_image_settings(config: TrainConfig, method: Method, observation_space:
     """Refuse settings that do not fit the observations: ``--cnn`` off images, and on
     images no CNN size or a net that cannot read pixels (the grid encoder, RED, SAIL and
     the Wasserstein critic have no image path)."""
-    if image_shape(observation_space) is None:
+    image = image_shape(observation_space)
+    if image is None:
         if config.cnn is not None:
             raise UserError(f"--cnn applies to uint8 image observations only, not "
                             f"{observation_space}; drop --cnn")
+        for name, off in (("disc_hide_rows", None), ("disc_augment", "none"),
+                          ("disc_spectral_norm", False)):
+            if getattr(config, name) != off:
+                raise UserError(f"--set {name} applies to the image discriminator only, not "
+                                f"observations {observation_space}; drop it")
         return
+    if config.disc_hide_rows is not None and config.disc_hide_rows > image[1]:
+        raise UserError(f"--set disc_hide_rows={config.disc_hide_rows}: the frames have "
+                        f"{image[1]} rows; pick a row from 0 to {image[1]} or none")
     if config.cnn is None:
         raise UserError(f"image observations {observation_space} need a CNN: pass --cnn "
                         "small or --cnn authors")
@@ -559,6 +568,10 @@ def make_reward_model(cfg: TrainConfig, method: Method, observation_space: Any,
             image=image_shape(observation_space), cnn=cfg.cnn or "small",
             action_head=action_head, state_only=state_only, egocentric=egocentric,
             lookup=lookup)
+        if kwargs["image"] is not None:
+            kwargs.update(hide_rows=cfg.disc_hide_rows,
+                          shift_pad=cfg.disc_shift_pad if cfg.disc_augment == "shift" else 0,
+                          spectral_norm=cfg.disc_spectral_norm)
         if cfg.critic == "potential":
             del kwargs["state_only"]  # always: a potential is a function of the state
             return PotentialShaping(obs_dim, act_dim, discrete, config, generator,

@@ -32,7 +32,7 @@ WHEELBASE = (80 + 82) * 0.02
 @dataclass
 class PursuitSettings:
     """The controller's gains (a random search over 40 settings, scored on the tracks of
-    seeds 1000-1009; the README reports held-out tracks)."""
+    seeds 1000-1009; docs/envs/carracing.md reports held-out tracks)."""
 
     lookahead_base: float = 5.8  # metres
     lookahead_per_speed: float = 0.37  # extra metres per m/s

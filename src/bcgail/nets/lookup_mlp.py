@@ -13,7 +13,7 @@ three runs) on a 2-core AMD EPYC box.
 
 The values are those of the autograd nets up to float32 rounding (the tanh is an
 approximation within 7 ulp, see :mod:`bcgail.nets.kernels`), not to the bit, so runs
-learn as before within seed noise, not identically (README, "Benchmarks").
+learn as before within seed noise, not identically (docs/benchmarks.md).
 """
 
 from __future__ import annotations

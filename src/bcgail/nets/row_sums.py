@@ -9,8 +9,8 @@ table's gradient in the same order as ``index_add`` would (entry after entry, th
 agent-cell rows), so the result is the same to the bit, in about a third of the time in
 isolation (149-184 against 485-562 µs for 512 12x12 grids, 64 wide, on a 2-core AMD EPYC
 box). Inside a bc-gail run, where the tables are no longer in cache, a call takes about
-455 µs, and the 12x12 update phase is 16-20 % shorter than with ``index_add`` (README,
-"Benchmarks"). The policy's and value's lookups have their own backward
+455 µs, and the 12x12 update phase is 16-20 % shorter than with ``index_add``
+(docs/benchmarks.md). The policy's and value's lookups have their own backward
 (:mod:`bcgail.nets.lookup_mlp`); this one is the critic's.
 """
 

@@ -47,6 +47,17 @@ def gradient_penalty(net: torch.nn.Module, expert: torch.Tensor, policy: torch.T
     return ((grad.norm(dim=1) - 1) ** 2).mean()
 
 
+def add_spectral_norm(net: torch.nn.Module) -> None:
+    """Spectral normalisation (one power iteration per forward, torch's parametrisation) of
+    the weight of every linear and convolutional layer in ``net``, in place."""
+    from torch.nn.utils.parametrizations import spectral_norm
+
+    for module in list(net.modules()):
+        weight = getattr(module, "weight", None)
+        if isinstance(weight, torch.nn.Parameter) and weight.dim() >= 2:
+            spectral_norm(module)
+
+
 def discriminator_loss(logits_expert: torch.Tensor, logits_policy: torch.Tensor
                        ) -> torch.Tensor:
     """Binary cross-entropy on logits: expert label 1, policy label 0.
@@ -117,6 +128,12 @@ class GAILDiscriminator:
             ``action_head``.
         device: where the net and its input rows live ("cpu", "cuda", ...); the lookup
             critic is CPU-only.
+        hide_rows: image states only: frame rows from this index on read black (a
+            dashboard that gives the expert away).
+        shift_pad: image states only: each training minibatch's frames (expert and
+            policy) are translated at random by up to this many pixels of the full frame
+            (replicate padding, then a crop back to size; 0: no augmentation).
+        spectral_norm: spectral normalisation of every weight of the net.
     """
 
     def __init__(self, obs_dim: int, act_dim: int, discrete: bool, config: DiscriminatorConfig,
@@ -125,8 +142,12 @@ class GAILDiscriminator:
                  image: tuple[int, int, int] | None = None, cnn: str = "small",
                  action_head: bool = False, state_only: bool = False,
                  egocentric: bool = False, lookup: bool = False,
-                 device: str | torch.device = "cpu") -> None:
+                 device: str | torch.device = "cpu", hide_rows: int | None = None,
+                 shift_pad: int = 0, spectral_norm: bool = False) -> None:
         self.device = torch.device(device)
+        if (hide_rows is not None or shift_pad) and image is None:
+            raise ValueError("hide_rows and shift_pad apply to image states only")
+        self.hide_rows, self.shift_pad = hide_rows, shift_pad
         if lookup and self.device.type != "cpu":
             raise ValueError("the lookup critic (disc_encoder ego-mlp) runs on the CPU only")
         if lookup and (grid is None or obs_categories is None or not action_head
@@ -166,6 +187,8 @@ class GAILDiscriminator:
             self.net = ActionHead(mlp([state_dim, h, h, act_dim]), state_dim)
         else:
             self.net = mlp([state_dim + act_dim, h, h, 1])
+        if spectral_norm:
+            add_spectral_norm(self.net)
         self.net.to(self.device)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.lr, fused=True)
         self._expert_cache: tuple[Pairs, torch.Tensor] | None = None
@@ -207,6 +230,8 @@ class GAILDiscriminator:
             batches_e = minibatch_indices(len(x_e), bs, self.generator)
             for idx_p, idx_e in zip(batches_p, batches_e):
                 e, p = x_e[idx_e], x_p[idx_p]
+                if self.shift_pad:
+                    e, p = self._shift(e), self._shift(p)  # type: ignore[arg-type]
                 if written_out:
                     # The same loss and gradient as below, to float32 rounding, without
                     # autograd's double backward (bcgail.nets.lookup_critic).
@@ -240,6 +265,24 @@ class GAILDiscriminator:
         return {"disc_loss": float(total) / max(steps, 1),
                 **self.summary(x_e[::stride], x_now)}
 
+    def _shift(self, rows: torch.Tensor) -> torch.Tensor:
+        """Float image rows ``[frames, action]`` with each row's frames translated by a
+        random offset of up to ``shift_pad`` full-frame pixels (in the net's pooled frames,
+        ``ceil(shift_pad / pool)``), edges replicated; the actions are kept."""
+        net: ImagePairNet = self.net  # type: ignore[assignment]
+        c, h, w = net.shape
+        pad = -(-self.shift_pad // net.pool)
+        frames = rows[:, :net.state_dim].reshape(-1, c, h, w)
+        padded = F.pad(frames, (pad, pad, pad, pad), mode="replicate")
+        # One offset per row, from the run's generator: reproducible.
+        dy, dx = torch.randint(0, 2 * pad + 1, (2, len(rows)), generator=self.generator)
+        ys = (dy[:, None] + torch.arange(h)).to(rows.device)  # (B, h) source rows
+        xs = (dx[:, None] + torch.arange(w)).to(rows.device)
+        batch = torch.arange(len(rows), device=rows.device)[:, None, None]
+        shifted = padded.permute(0, 2, 3, 1)[batch, ys[:, :, None], xs[:, None, :]]
+        return torch.cat([shifted.permute(0, 3, 1, 2).reshape(len(rows), -1),
+                          rows[:, net.state_dim:]], dim=1)
+
     def _written_out(self) -> bool:
         # A lookup critic under GAIL's own loss (not a subclass's) has its gradient
         # written out; any other net or loss goes through autograd.
@@ -260,7 +303,11 @@ class GAILDiscriminator:
         if self.image is not None:
             if pairs.obs.dtype != np.uint8:
                 raise ValueError("an image discriminator needs the uint8 pixels, unfiltered")
-            pixels = torch.from_numpy(np.ascontiguousarray(pairs.obs)).reshape(len(pairs), -1)
+            frames = np.ascontiguousarray(pairs.obs)
+            if self.hide_rows is not None:
+                frames = frames.reshape(len(pairs), *self.image).copy()
+                frames[:, :, self.hide_rows:, :] = 0
+            pixels = torch.from_numpy(frames).reshape(len(pairs), -1)
             net: ImagePairNet = self.net  # type: ignore[assignment]
             return ImagePairRows.from_pixels(
                 pixels.to(self.device), action_tensor(pairs, self.n_actions).to(self.device),
