@@ -4,7 +4,7 @@ their frames differ.
     python benchmarks/carracing.py [--envs 8] [--rounds 10] [--seeds 0 1 2]
 
 Both run 8 envs in this one process on one thread: the fast env as
-:class:`~bcgail.envs.carracing.CarRacingVectorEnv` (Box2D stepped per env, all frames
+:class:`~bcgail.envs.carracing.env.CarRacingVectorEnv` (Box2D stepped per env, all frames
 drawn in one NumPy pass), gymnasium's as ``SyncVectorEnv`` of ``CarRacing-v3`` with
 same-step auto-reset, both with the same random actions (steer uniform in [-1, 1], gas
 in [0, 1], brake in [0, 0.1]). They are timed in alternating blocks (``--rounds``
@@ -30,8 +30,8 @@ import numpy as np  # noqa: E402
 from gymnasium.vector import AutoresetMode, SyncVectorEnv  # noqa: E402
 
 import bcgail.envs  # noqa: E402,F401 - registers the ids
-from bcgail.envs.carracing import CarRacingVectorEnv  # noqa: E402
-from bcgail.envs.carracing_compare import compare_frames  # noqa: E402
+from bcgail.envs.carracing.env import CarRacingVectorEnv  # noqa: E402
+from bcgail.envs.carracing.compare import compare_frames  # noqa: E402
 
 
 def random_actions(rng: np.random.Generator, steps: int, n: int) -> np.ndarray:

@@ -44,7 +44,7 @@ def single_env_rate(size: int, steps: int) -> float:
 
 def batched_rate(size: int, n: int, steps: int) -> float:
     """Steps/s of ``n`` envs stepped together."""
-    from bcgail.envs.keydoor import KeyDoorVectorEnv
+    from bcgail.envs.keydoor.env import KeyDoorVectorEnv
 
     env = KeyDoorVectorEnv(n, size)
     env.reset(seed=0)
@@ -57,7 +57,7 @@ def batched_rate(size: int, n: int, steps: int) -> float:
 
 def expert_rate(size: int, episodes: int) -> tuple[float, float]:
     """Episodes/s and steps/s of the A* expert playing in one env."""
-    from bcgail.experts.astar import AStarExpert
+    from bcgail.envs.keydoor.astar import AStarExpert
 
     env, expert, steps = gym.make("KeyDoor-v0", size=size), AStarExpert(), 0
     start = time.perf_counter()
@@ -74,7 +74,7 @@ def expert_rate(size: int, episodes: int) -> tuple[float, float]:
 
 def training_rate(algo: str, size: int, steps: int, **overrides: object) -> dict:
     """End-to-end env steps/s of one training run (updates, logging, checkpoints)."""
-    from bcgail import training
+    from bcgail.pipeline import training
     from bcgail.config import TrainConfig
 
     env = f"KeyDoor-{size}x{size}-v0"

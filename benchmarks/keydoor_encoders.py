@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from bcgail.data.demonstrations import load_demos
-from bcgail.envs.keydoor import KeyDoorVectorEnv
+from bcgail.envs.keydoor.env import KeyDoorVectorEnv
 from bcgail.nets.agent import Agent
 from bcgail.shipped import shipped_demos
 

@@ -51,7 +51,7 @@ def measure_training(algo: str, n_envs: int, iterations: int, workers: int) -> d
     """Run ``iterations`` iterations of ``algo`` end to end (updates, logging, checkpoints)."""
     import tempfile
 
-    from bcgail import training
+    from bcgail.pipeline import training
     from bcgail.config import TrainConfig
 
     n_steps = 16384 // n_envs

@@ -1,6 +1,6 @@
 """The Python API: train, load, evaluate and run experiments from your own code.
 
-The CLI is built on the same functions (``bcgail train`` calls :mod:`bcgail.training`
+The CLI is built on the same functions (``bcgail train`` calls :mod:`bcgail.pipeline.training`
 through the same ``prepare`` and ``run`` that :func:`train` calls). Bad arguments raise
 :class:`bcgail.UserError` (a ``ValueError``) with the message the CLI prints after
 ``error:``, and a wrong argument type raises ``TypeError`` naming what is accepted.
@@ -349,7 +349,7 @@ def train(config: TrainConfig | None = None, *, env: EnvLike | None = None,
         settings: with ``config=None``, any :class:`TrainConfig` field (``algo``,
             ``steps``...), on top of the env's defaults.
     """
-    from bcgail import training
+    from bcgail.pipeline import training
 
     if config is not None and not isinstance(config, TrainConfig):
         raise TypeError(f"config is a bcgail.TrainConfig, not {type(config).__name__}")
@@ -402,8 +402,8 @@ def run_suite(suite: str | Path, out: str | Path, workers: int = 1, backend: str
               seeds: Sequence[int] | None = None) -> list[Any]:
     """Run a suite (a ``.toml`` file or a shipped suite's name) into ``out``, as
     ``bcgail run`` does; resumable. Returns each run's final state."""
-    from bcgail.runner import run_suite as run_all
-    from bcgail.suite import load_suite, select_runs
+    from bcgail.pipeline.runner import run_suite as run_all
+    from bcgail.pipeline.suite import load_suite, select_runs
 
     chosen = select_runs(load_suite(str(suite)), list(tasks) if tasks else None,
                          list(methods) if methods else None, list(seeds) if seeds else None)
@@ -414,7 +414,7 @@ def report(dirs: str | Path | Sequence[str | Path], out: str | Path | None = Non
            **options: Any) -> Path:
     """Write ``report.md`` and the figures of one or more suite directories (as ``bcgail
     report``); returns the report's path."""
-    from bcgail.reporting import write_report
+    from bcgail.pipeline.reporting import write_report
 
     paths = [Path(dirs)] if isinstance(dirs, (str, Path)) else [Path(d) for d in dirs]
     return Path(write_report(paths, Path(out) if out is not None else None, **options))

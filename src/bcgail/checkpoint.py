@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from bcgail.atomic import DISK_FULL, DiskFullError, write_atomic
+from bcgail.utils.atomic import DISK_FULL, DiskFullError, write_atomic
 from bcgail.errors import UserError
 
 CHECKPOINT = "checkpoint.pt"

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from bcgail.algos.registry import METHODS
-from bcgail.atomic import can_create
+from bcgail.utils.atomic import can_create
 from bcgail.config import CNNS, CRITICS, ENCODERS, LEARNERS, TrainConfig
 from bcgail.errors import NumericalError, UserError
 
@@ -373,7 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
         "time. Rerunning the same command skips finished runs and resumes unfinished ones "
         "from their checkpoints; a failed run keeps its log under OUT/logs and does not "
         "stop the others."))
-    from bcgail.suite import shipped_suites  # (a directory listing: cheap at every start)
+    from bcgail.pipeline.suite import shipped_suites  # (a directory listing: cheap at every start)
 
     rn.add_argument("suite", help="a suite .toml file, or the name of a shipped suite: "
                                   + ", ".join(shipped_suites()))
@@ -558,8 +558,8 @@ def cmd_train(args: argparse.Namespace, algo: str | None) -> int:
     method_for(algo)
     config = _config_from_args(args, algo)
 
-    from bcgail import progress as show
-    from bcgail import training
+    import bcgail.progress as show
+    from bcgail.pipeline import training
 
     out = Path(args.out or f"runs/{algo}-{config.env}-seed{config.seed}")
     prep = training.prepare(config, out, getattr(args, "continue_from", None))
@@ -642,7 +642,7 @@ def cmd_demos_collect(args: argparse.Namespace) -> int:
     if args.episodes < 1 or args.random_episodes < 1:
         raise UserError("--episodes and --random-episodes must be positive")
     if args.planner == "pursuit":
-        from bcgail.envs.carracing_registry import ENV_ID, is_carracing_fast
+        from bcgail.envs.carracing.registry import ENV_ID, is_carracing_fast
         from bcgail.experts.pursuit import pursuit_actor
 
         if args.algo is not None or args.stochastic:
@@ -654,8 +654,8 @@ def cmd_demos_collect(args: argparse.Namespace) -> int:
                              {"kind": "planner", "planner": "pursuit"}, args.random_episodes,
                              bind=pursuit_actor)
     elif args.planner is not None:
-        from bcgail.envs.keydoor import keydoor_size
-        from bcgail.experts.astar import AStarExpert
+        from bcgail.envs.keydoor.env import keydoor_size
+        from bcgail.envs.keydoor.astar import AStarExpert
 
         if args.algo is not None or args.stochastic:
             raise UserError("--algo and --stochastic do not apply to --planner; drop them")
@@ -917,8 +917,8 @@ def _one_line(exc: Exception) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``bcgail run``: every run of a suite; exit 1 if any failed."""
-    from bcgail.runner import DONE, FAILED, last_lines, lock_suite_dir, run_suite
-    from bcgail.suite import load_suite, select_runs
+    from bcgail.pipeline.runner import DONE, FAILED, last_lines, lock_suite_dir, run_suite
+    from bcgail.pipeline.suite import load_suite, select_runs
 
     suite = select_runs(load_suite(args.suite), args.tasks, args.methods, args.seeds)
     if args.list:
@@ -948,7 +948,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     """``bcgail report``: report.md and figures from a suite's runs."""
-    from bcgail.reporting import write_report
+    from bcgail.pipeline.reporting import write_report
 
     if args.save_runs is not None and len(args.dirs) != 1:
         raise UserError("--save-runs takes the runs of one suite directory; pass one DIR")
@@ -956,7 +956,7 @@ def cmd_report(args: argparse.Namespace) -> int:
                         tasks=args.tasks, methods=args.methods, per_seed=args.per_seed)
     print(f"wrote {path}")
     if args.save_runs is not None:
-        from bcgail.archive import save_runs
+        from bcgail.pipeline.archive import save_runs
 
         saved = save_runs(Path(args.dirs[0]), Path(args.save_runs))
         print(f"saved {len(saved)} finished runs to {args.save_runs}")

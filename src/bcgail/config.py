@@ -96,7 +96,7 @@ def env_defaults(env_id: str) -> dict[str, Any]:
     term within 50k steps); 1M steps; the paper's number of expert trajectories for the
     size.
     """
-    from bcgail.envs.keydoor import keydoor_size
+    from bcgail.envs.keydoor.env import keydoor_size
 
     size = keydoor_size(env_id)
     if size is None:

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from bcgail.envs import make_env
-from bcgail.scores import normalized_score  # noqa: F401  (re-exported: one definition)
+from bcgail.utils.scores import normalized_score  # noqa: F401  (re-exported: one definition)
 from bcgail.nets.agent import Agent
 
 

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from bcgail.atomic import DISK_FULL, DiskFullError, write_atomic
+from bcgail.utils.atomic import DISK_FULL, DiskFullError, write_atomic
 
 COLUMNS = ["iteration", "env_steps", "episode_return", "episodes", "alpha", "policy_loss",
            "value_loss", "bc_loss", "entropy", "approx_kl", "disc_loss", "disc_acc_expert",

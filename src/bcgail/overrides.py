@@ -195,7 +195,7 @@ def git_commit(where: Path) -> tuple[str, bool] | None:
 def provenance() -> dict[str, Any]:
     """What a run records of the code that ran it: bcgail's version and, when run from a
     git checkout, its commit and whether it had uncommitted changes."""
-    from bcgail import __version__
+    from bcgail.version import __version__
 
     record: dict[str, Any] = {"bcgail_version": __version__}
     found = git_commit(Path(__file__).resolve().parent)

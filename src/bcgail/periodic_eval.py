@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from bcgail.atomic import write_json_atomic
+from bcgail.utils.atomic import write_json_atomic
 from bcgail.nets.agent import Agent
 
 # The first episode's seed of every evaluation during training: apart from the final
@@ -60,7 +60,7 @@ class PeriodicEvaluation:
         """Play the evaluation episodes; keep the policy if it is the best so far; return
         the ``eval_*`` metrics."""
         from bcgail.evaluation import agent_actor, run_episodes
-        from bcgail.scores import normalized_score
+        from bcgail.utils.scores import normalized_score
 
         assert self.env is not None
         act = agent_actor(agent, self.env, np.random.default_rng(EVAL_SEED), self.deterministic)

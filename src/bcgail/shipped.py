@@ -5,7 +5,7 @@ They are package data, found through :mod:`importlib.resources`, so an editable 
 of the same layout and, when set, replaces the shipped one (say, for experts of your own).
 
 Demonstrations too big to ship as a file ship as a recipe (``<env id>/demos.recipe.json``,
-:mod:`bcgail.data.recipes`): the first run that needs them rebuilds them into the cache
+:mod:`bcgail.experts.recipes`): the first run that needs them rebuilds them into the cache
 folder, ``$BCGAIL_CACHE`` or else ``$XDG_CACHE_HOME/bcgail`` (``~/.cache/bcgail``).
 """
 
@@ -52,7 +52,7 @@ def shipped_demos(env_id: str) -> Path | None:
     path = folder / "demos.npz"
     if path.is_file():
         return path
-    from bcgail.data.recipes import RECIPE_NAME, built_demos
+    from bcgail.experts.recipes import RECIPE_NAME, built_demos
 
     recipe = folder / RECIPE_NAME
     if recipe.is_file():
@@ -62,7 +62,7 @@ def shipped_demos(env_id: str) -> Path | None:
 
 def shipped_envs() -> list[str]:
     """The env ids that have shipped demonstrations (a file or a recipe), sorted."""
-    from bcgail.data.recipes import RECIPE_NAME
+    from bcgail.experts.recipes import RECIPE_NAME
 
     root = data_dir()
     if not root.is_dir():

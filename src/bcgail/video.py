@@ -11,7 +11,7 @@ import numpy as np
 
 from bcgail.errors import UserError, install_hint
 
-# Key-Door object ids (see bcgail.envs.keydoor) -> RGB: empty, wall, locked door, open
+# Key-Door object ids (see bcgail.envs.keydoor.env) -> RGB: empty, wall, locked door, open
 # door, key, goal, agent, agent with key, agent on the key.
 GRID_COLOURS = np.array([[235, 235, 235], [60, 60, 60], [150, 75, 0], [230, 180, 120],
                          [240, 200, 0], [40, 170, 60], [30, 90, 220], [120, 60, 220],
@@ -50,7 +50,7 @@ def render_env(env_id: str, width: int, height: int) -> Any:
     import gymnasium as gym
 
     from bcgail.envs import make_env
-    from bcgail.envs.keydoor import keydoor_size
+    from bcgail.envs.keydoor.env import keydoor_size
 
     if keydoor_size(env_id) is not None:
         return _GridPicture(make_env(env_id))

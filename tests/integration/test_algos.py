@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from bcgail import training
+from bcgail.pipeline import training
 from bcgail.config import TrainConfig
 from bcgail.envs import make_vec_env
 from bcgail.learners.rollout import RolloutCollector

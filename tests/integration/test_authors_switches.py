@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from bcgail import training
+from bcgail.pipeline import training
 from bcgail.algos.registry import resolve
 from bcgail.config import TrainConfig
 from bcgail.data.demonstrations import load_demos

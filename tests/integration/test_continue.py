@@ -10,12 +10,12 @@ from pathlib import Path
 
 import pytest
 
-from bcgail import training
+from bcgail.pipeline import training
 from bcgail.config import TrainConfig
 from bcgail.errors import UserError
 from bcgail.metrics import read_metrics
-from bcgail.runner import DONE, run_suite
-from bcgail.suite import load_suite
+from bcgail.pipeline.runner import DONE, run_suite
+from bcgail.pipeline.suite import load_suite
 from tests.conftest import assert_clean_error, bcgail
 
 TIMING = {"steps_per_s", "time_collect", "time_reward", "time_update", "wall_time"}

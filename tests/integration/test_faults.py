@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from bcgail import training
+from bcgail.pipeline import training
 from bcgail.checkpoint import CHECKPOINT, load_checkpoint
 from bcgail.config import TrainConfig
 from bcgail.errors import NumericalError, UserError

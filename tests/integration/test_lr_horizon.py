@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bcgail import training
+from bcgail.pipeline import training
 from bcgail.config import TrainConfig
 from bcgail.metrics import read_metrics
 

@@ -16,14 +16,14 @@ from pathlib import Path
 
 import pytest
 
-from bcgail import training
-from bcgail.atomic import write_json_atomic
+from bcgail.pipeline import training
+from bcgail.utils.atomic import write_json_atomic
 from bcgail.checkpoint import CHECKPOINT, PREVIOUS, load_checkpoint
 from bcgail.cli import _config_from_args, build_parser
-from bcgail.locks import LOCK_FILE, release_dir
+from bcgail.utils.locks import LOCK_FILE, release_dir
 from bcgail.metrics import read_metrics
-from bcgail.runner import config_file
-from bcgail.suite import load_suite
+from bcgail.pipeline.runner import config_file
+from bcgail.pipeline.suite import load_suite
 from tests.conftest import assert_clean_error, bcgail
 
 # PPO on CartPole: 256 env steps per iteration, a few hundredths of a second each.
@@ -330,7 +330,7 @@ def test_a_rerun_waits_for_a_run_still_held_by_an_orphan(
     spec = load_suite(str(suite_path)).runs[0]
     write_json_atomic(config_file(out, spec), spec.config.to_dict())
     run0 = out / spec.key
-    orphan = subprocess.Popen([sys.executable, "-m", "bcgail.runner",
+    orphan = subprocess.Popen([sys.executable, "-m", "bcgail.pipeline.runner",
                                str(config_file(out, spec)), str(run0)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                               start_new_session=True,

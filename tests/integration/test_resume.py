@@ -20,7 +20,7 @@ from bcgail.checkpoint import CHECKPOINT, load_checkpoint
 from bcgail.config import TrainConfig
 from bcgail.errors import UserError
 from bcgail.metrics import read_metrics
-from bcgail.training import check_out_dir
+from bcgail.pipeline.training import check_out_dir
 
 ARGS = ["train", "--algo", "bc-gail", "--env", "Pendulum-v1", "--n-demos", "2",
         "--steps", "12800", "--n-envs", "2", "--n-steps", "256", "--minibatches", "4",
@@ -109,7 +109,7 @@ def test_a_run_from_before_a_new_setting_resumes_while_that_setting_is_at_its_de
 
 def test_a_checkpoint_interval_writes_fewer_checkpoints_and_a_cut_run_still_resumes(
         pendulum_demos_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from bcgail import training
+    from bcgail.pipeline import training
 
     saved: list[int] = []
     save = training.save_checkpoint

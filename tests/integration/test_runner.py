@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from bcgail.errors import UserError
-from bcgail.runner import DONE, FAILED, run_suite
-from bcgail.suite import load_suite
+from bcgail.pipeline.runner import DONE, FAILED, run_suite
+from bcgail.pipeline.suite import load_suite
 from tests.conftest import assert_clean_error, bcgail
 
 SUITE = """
@@ -158,7 +158,7 @@ def test_a_grid_run_in_stages_keeps_every_stage_and_travels_as_an_archive(
         tmp_path: Path, cartpole_demos_file: Path) -> None:
     import shutil
 
-    from bcgail.suite import select_runs
+    from bcgail.pipeline.suite import select_runs
 
     suite = load_suite(str(write_suite(tmp_path, cartpole_demos_file)))
     out = tmp_path / "out"

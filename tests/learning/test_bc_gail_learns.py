@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from bcgail import training
+from bcgail.pipeline import training
 from bcgail.config import TrainConfig
 from bcgail.metrics import read_metrics
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from bcgail import training
+from bcgail.pipeline import training
 from bcgail.config import TrainConfig
 from bcgail.errors import UserError
 from bcgail.rewards.background import SEED_OFFSET, BackgroundRewardModel

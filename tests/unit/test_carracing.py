@@ -11,10 +11,10 @@ from gymnasium.utils.env_checker import check_env
 
 import bcgail.envs  # noqa: F401 - registers the ids
 from bcgail.envs import make_vec_env
-from bcgail.envs.carracing import FRAME_STACK, CarRacingVectorEnv, RaceSim
-from bcgail.envs.carracing_compare import compare_frames, driving_actions
-from bcgail.envs.carracing_raster import polygon_edges, rasterize_edges
-from bcgail.envs.carracing_track import sample_track
+from bcgail.envs.carracing.env import FRAME_STACK, CarRacingVectorEnv, RaceSim
+from bcgail.envs.carracing.compare import compare_frames, driving_actions
+from bcgail.envs.carracing.raster import polygon_edges, rasterize_edges
+from bcgail.envs.carracing.track import sample_track
 from bcgail.experts.pursuit import PursuitDriver, pursuit_actor
 
 ID = "CarRacingFast-v0"

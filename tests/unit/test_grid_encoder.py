@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from bcgail.envs.keydoor import AGENT, AGENT_WITH_KEY, GOAL, KEY, WALL, KeyDoorVectorEnv
+from bcgail.envs.keydoor.env import AGENT, AGENT_WITH_KEY, GOAL, KEY, WALL, KeyDoorVectorEnv
 from bcgail.nets.agent import Agent
 from bcgail.nets.grid import GridConv, recentre
 from bcgail.nets.mlp import one_hot_numpy

@@ -11,11 +11,11 @@ from gymnasium.utils.env_checker import check_env
 
 import bcgail.envs  # noqa: F401 - registers the ids
 from bcgail.envs import make_vec_env
-from bcgail.envs.keydoor import (AGENT, AGENT_ON_KEY, AGENT_WITH_KEY, DOOR_LOCKED, DOOR_OPEN,
+from bcgail.envs.keydoor.env import (AGENT, AGENT_ON_KEY, AGENT_WITH_KEY, DOOR_LOCKED, DOOR_OPEN,
                                  DOWN, GOAL, KEY, PICKUP, RIGHT, TOGGLE, UP, WALL,
                                  KeyDoorState, KeyDoorVectorEnv, max_steps_for, render,
                                  sample_episode, transition)
-from bcgail.experts.astar import AStarExpert
+from bcgail.envs.keydoor.astar import AStarExpert
 
 
 def hand_grid() -> KeyDoorState:
@@ -196,7 +196,7 @@ def test_door_opens_on_pickup_needs_no_toggle() -> None:
 
 def test_reference_ids_and_step_limit_options() -> None:
     from bcgail.config import TrainConfig
-    from bcgail.envs.keydoor import keydoor_kwargs, keydoor_size
+    from bcgail.envs.keydoor.env import keydoor_kwargs, keydoor_size
 
     assert KeyDoorVectorEnv(2, 8).max_steps == 64 and max_steps_for(8, 10) == 80
     assert KeyDoorVectorEnv(2, 8, max_steps_factor=10).max_steps == 80

@@ -10,7 +10,7 @@ import torch
 
 from bcgail.algos.registry import resolve
 from bcgail.config import PRESETS, TrainConfig
-from bcgail.envs.keydoor import KeyDoorVectorEnv
+from bcgail.envs.keydoor.env import KeyDoorVectorEnv
 from bcgail.errors import UserError
 from bcgail.learners.base import LearnerConfig, PolicyBatch
 from bcgail.learners.policy_gradient import make_policy_gradient
@@ -155,7 +155,7 @@ def test_disc_encoder_picks_the_critics_own_encoder() -> None:
     from bcgail.nets.grid import GridPairNet
     from bcgail.nets.lookup import EgoLookupPairNet
     from bcgail.rewards.log_d import LogDReward
-    from bcgail.training import make_reward_model
+    from bcgail.pipeline.training import make_reward_model
 
     env = KeyDoorVectorEnv(1, 8)
     spaces = env.single_observation_space, env.single_action_space
@@ -188,7 +188,7 @@ def test_disc_encoder_picks_the_critics_own_encoder() -> None:
 
 def test_bc_pretrain_gail_warms_its_critic_up_on_the_bc_policys_rollout(tmp_path,
                                                                          monkeypatch) -> None:
-    from bcgail import training
+    from bcgail.pipeline import training
     from bcgail.learners.base import MinibatchLearner
     from bcgail.learners.rollout import RolloutCollector
 
@@ -265,7 +265,7 @@ def test_large_minibatches_in_chunks_give_the_same_update(monkeypatch) -> None:
 def test_disc_action_input_head_scores_each_action_from_the_state() -> None:
     from bcgail.algos.registry import method_for
     from bcgail.nets.grid import ActionHead, GridPairNet
-    from bcgail.training import make_reward_model
+    from bcgail.pipeline.training import make_reward_model
 
     env = KeyDoorVectorEnv(1, 8)
     spaces = env.single_observation_space, env.single_action_space
@@ -321,7 +321,7 @@ def test_disc_action_input_head_learns_which_action_the_expert_takes() -> None:
 
 
 def test_disc_action_input_head_is_refused_for_box_actions(tmp_path) -> None:
-    from bcgail.training import prepare
+    from bcgail.pipeline.training import prepare
 
     config = TrainConfig.for_env("Hopper-v5", algo="gail", disc_action_input="head")
     with pytest.raises(UserError, match="disc_action_input=head needs discrete actions"):

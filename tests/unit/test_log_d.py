@@ -11,7 +11,7 @@ from bcgail.config import TrainConfig
 from bcgail.rewards.base import Pairs
 from bcgail.rewards.gail import DiscriminatorConfig
 from bcgail.rewards.log_d import LogDReward
-from bcgail.training import make_reward_model
+from bcgail.pipeline.training import make_reward_model
 from tests.unit.test_wasserstein import grid_pairs
 
 

@@ -9,7 +9,7 @@ import torch
 
 from bcgail.algos.bc import BCTerm, ExpertInputs
 from bcgail.config import TrainConfig
-from bcgail.envs.keydoor import AGENT, EMPTY, GOAL, KEY, WALL, KeyDoorVectorEnv
+from bcgail.envs.keydoor.env import AGENT, EMPTY, GOAL, KEY, WALL, KeyDoorVectorEnv
 from bcgail.errors import UserError
 from bcgail.nets.agent import Agent
 from bcgail.nets.grid import egocentric_shape, recentre
@@ -284,7 +284,7 @@ def test_ego_mlp_agent_snapshot_evaluate_and_save_load(tmp_path) -> None:
 def test_ego_mlp_runs_pick_the_lookup_critic_and_refuse_what_it_cannot_do() -> None:
     from bcgail.algos.registry import method_for
     from bcgail.rewards.log_d import LogDReward
-    from bcgail.training import make_reward_model, prepare
+    from bcgail.pipeline.training import make_reward_model, prepare
 
     env = KeyDoorVectorEnv(1, 8)
     spaces = env.single_observation_space, env.single_action_space

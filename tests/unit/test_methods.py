@@ -14,7 +14,7 @@ from bcgail.config import TrainConfig
 from bcgail.rewards.base import EnvReward
 from bcgail.rewards.gail import GAILDiscriminator
 from bcgail.rewards.red import RED, SAIL
-from bcgail.training import make_reward_model
+from bcgail.pipeline.training import make_reward_model
 
 OBS = gym.spaces.Box(-np.inf, np.inf, (3,), np.float32)
 ACT = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)

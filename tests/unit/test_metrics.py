@@ -24,7 +24,7 @@ def test_logger_writes_rows_and_steps_to_reach(tmp_path: Path) -> None:
 
 
 def test_report_curve_counts_each_episode_once_and_waits_for_a_full_window() -> None:
-    from bcgail.reporting import smooth
+    from bcgail.pipeline.reporting import smooth
 
     # Iteration 0 ends only 12 quick successes; iteration 1 ends 52 time-outs.
     curve = np.array([1.0, 0.0, np.nan, 0.5, 0.5])

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from bcgail.envs.keydoor import KeyDoorVectorEnv
+from bcgail.envs.keydoor.env import KeyDoorVectorEnv
 from bcgail.learners.rollout import RolloutCollector
 from bcgail.nets.agent import Agent
 from bcgail.rewards.base import Pairs

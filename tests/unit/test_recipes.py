@@ -12,7 +12,7 @@ import pytest
 
 import bcgail
 from bcgail.data.demonstrations import load_demos
-from bcgail.data.recipes import RECIPE_NAME, episode_digests, read_recipe
+from bcgail.experts.recipes import RECIPE_NAME, episode_digests, read_recipe
 from bcgail.errors import UserError
 from bcgail.shipped import shipped_demos, shipped_envs
 from tests.conftest import assert_clean_error, bcgail as run_cli
@@ -130,7 +130,7 @@ def test_demos_commands_take_an_env_id_for_its_shipped_demos(tmp_path: Path) -> 
 
 
 def test_a_recipe_of_astar_demos_rebuilds_them(tmp_path: Path, monkeypatch) -> None:
-    from bcgail.data.recipes import make_recipe
+    from bcgail.experts.recipes import make_recipe
 
     shipped = load_demos(ASSETS / "KeyDoorRef-8x8-v0" / "demos.npz").first(5)
     meta = {**shipped.metadata, "expert_return": {"mean": 1.0, "std": 0.0, "episodes": 5}}

@@ -10,7 +10,7 @@ import pytest
 
 from bcgail.errors import UserError
 from bcgail.paper import paper_normalised
-from bcgail.reporting import (RunResult, area_under_curve, collect_results, first_reach,
+from bcgail.pipeline.reporting import (RunResult, area_under_curve, collect_results, first_reach,
                            paper_section)
 
 
@@ -144,7 +144,7 @@ def test_unfinished_tasks_are_listed_and_offline_bc_has_no_curve(tmp_path: Path)
 
 
 def test_iqm_intervals_are_reproducible() -> None:
-    from bcgail.reporting import iqm_intervals
+    from bcgail.pipeline.reporting import iqm_intervals
 
     scores = {"a": np.random.default_rng(0).random((3, 5)), "b": np.full((3, 5), 0.5)}
     first, again = iqm_intervals(scores, reps=200), iqm_intervals(scores, reps=200)
@@ -155,7 +155,7 @@ def test_iqm_intervals_are_reproducible() -> None:
 
 
 def test_method_colours_are_fixed_and_red_is_reds() -> None:
-    from bcgail.reporting import METHOD_COLOURS, method_colour, steps_label
+    from bcgail.pipeline.reporting import METHOD_COLOURS, method_colour, steps_label
 
     assert method_colour("red") == "#d62728" and method_colour("gail") != "#d62728"
     assert method_colour("bc-gail") == METHOD_COLOURS["bc-gail"] == "#0033cc"
@@ -167,7 +167,7 @@ def test_method_colours_are_fixed_and_red_is_reds() -> None:
 
 
 def test_a_task_whose_budgets_differ_widely_gets_a_log_steps_axis() -> None:
-    from bcgail.reporting import steps_scale
+    from bcgail.pipeline.reporting import steps_scale
 
     # The grid's 12x12: REINFORCE's 30M steps beside the imitation methods' 2M.
     assert steps_scale([2_000_896, 2_000_896, 30_001_152]) == "log"
@@ -177,7 +177,7 @@ def test_a_task_whose_budgets_differ_widely_gets_a_log_steps_axis() -> None:
 
 
 def test_report_writes_png_and_svg_figures_and_profiles(tmp_path: Path) -> None:
-    from bcgail.reporting import write_report
+    from bcgail.pipeline.reporting import write_report
 
     root = _suite_dir(tmp_path / "s", "s", {"Hopper-v5/gail/seed0": 40.0,
                                             "Hopper-v5/gail/seed1": 60.0,
@@ -192,7 +192,7 @@ def test_report_writes_png_and_svg_figures_and_profiles(tmp_path: Path) -> None:
 
 
 def test_the_report_names_the_commits_its_runs_used() -> None:
-    from bcgail.reporting import commits_line, run_commit
+    from bcgail.pipeline.reporting import commits_line, run_commit
 
     clean = {"provenance": {"git_commit": "ca1a40d287e7aa", "git_dirty": False}}
     dirty = {"provenance": {"git_commit": "e76823460b6d11", "git_dirty": True}}
@@ -209,7 +209,7 @@ def test_the_report_names_the_commits_its_runs_used() -> None:
 
 
 def test_steps_to_reach_gails_final_score_and_the_ratio() -> None:
-    from bcgail.reporting import gail_reference_section
+    from bcgail.pipeline.reporting import gail_reference_section
 
     steps = np.arange(1, 11) * 100
 

@@ -10,8 +10,8 @@ import pytest
 
 from bcgail.config import TrainConfig
 from bcgail.errors import UserError
-from bcgail.runner import check_saved_configs, config_file, prepare_states
-from bcgail.suite import load_suite
+from bcgail.pipeline.runner import check_saved_configs, config_file, prepare_states
+from bcgail.pipeline.suite import load_suite
 
 
 def test_differences_ignore_new_settings_at_their_default() -> None:

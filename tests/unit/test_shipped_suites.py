@@ -10,7 +10,7 @@ import pytest
 
 import bcgail
 from bcgail.errors import UserError
-from bcgail.suite import load_suite, resolve_suite_path, shipped_suites, suites_dir
+from bcgail.pipeline.suite import load_suite, resolve_suite_path, shipped_suites, suites_dir
 
 SHIPPED = shipped_suites()
 

@@ -10,7 +10,7 @@ import pytest
 import torch
 from torch import nn
 
-from bcgail.envs.keydoor import KeyDoorVectorEnv
+from bcgail.envs.keydoor.env import KeyDoorVectorEnv
 from bcgail.nets.agent import Agent
 from bcgail.nets.mlp import mlp, numpy_forward, numpy_layers
 from bcgail.nets.policy import NumpyPolicy, TorchPolicy

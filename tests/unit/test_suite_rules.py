@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from bcgail.errors import UserError
-from bcgail.suite import load_suite, select_runs
+from bcgail.pipeline.suite import load_suite, select_runs
 
 
 def _suite(tmp_path: Path, method: str) -> Path:

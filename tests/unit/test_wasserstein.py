@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from bcgail.envs.keydoor import KeyDoorVectorEnv
+from bcgail.envs.keydoor.env import KeyDoorVectorEnv
 from bcgail.nets.agent import Agent
 from bcgail.nets.policy import ActorCritic, obs_categories
 from bcgail.rewards.base import Pairs

@@ -39,7 +39,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from bcgail.atomic import write_atomic
+from bcgail.utils.atomic import write_atomic
 from bcgail.errors import UserError
 
 FORMAT = "bcgail.demos"

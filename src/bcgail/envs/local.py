@@ -6,8 +6,8 @@ from __future__ import annotations
 import gymnasium as gym
 from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
 
-from bcgail.envs.carracing_registry import is_carracing_fast
-from bcgail.envs.keydoor import KeyDoorVectorEnv, keydoor_kwargs
+from bcgail.envs.carracing.registry import is_carracing_fast
+from bcgail.envs.keydoor.env import KeyDoorVectorEnv, keydoor_kwargs
 
 
 def local_vec_env(env_id: str, n: int, lean: bool = True) -> VectorEnv:
@@ -21,7 +21,7 @@ def local_vec_env(env_id: str, n: int, lean: bool = True) -> VectorEnv:
         # Batched NumPy grids, no per-env objects; the id's task options carry over.
         return KeyDoorVectorEnv(n, **keydoor)
     if is_carracing_fast(env_id):
-        from bcgail.envs.carracing import CarRacingVectorEnv  # loads Box2D
+        from bcgail.envs.carracing.env import CarRacingVectorEnv  # loads Box2D
 
         return CarRacingVectorEnv(n)  # all frames drawn in one NumPy pass
     if lean and env_id in TASKS:

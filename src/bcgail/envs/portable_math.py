@@ -5,7 +5,7 @@ CPU with AVX-512 they can be vector code (Intel's SVML), elsewhere the C library
 functions (bit for bit, on the AVX2 boxes we checked), and the two differ in the last bit
 now and then. That is harmless for learning, but CarRacingFast-v0's
 shipped demonstrations are rebuilt on the user's machine and checked bit for bit against
-their recipe (:mod:`bcgail.data.recipes`): a frame drawn with SVML's cosine is one grey
+their recipe (:mod:`bcgail.experts.recipes`): a frame drawn with SVML's cosine is one grey
 level off here and there, and the rebuild is refused. So the renderer, the track's tiles
 and the pursuit expert take their trigonometry from the C library, one element at a time,
 as Box2D's physics and gymnasium's car model (through :mod:`math`) already do. The arrays

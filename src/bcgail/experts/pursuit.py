@@ -23,7 +23,7 @@ import gymnasium as gym
 import numpy as np
 
 from bcgail.envs import portable_math as pm
-from bcgail.envs.carracing_track import TRACK_DETAIL_STEP
+from bcgail.envs.carracing.track import TRACK_DETAIL_STEP
 
 # Front to rear axle of gymnasium's car (wheels at y = +80 and -82, times SIZE 0.02).
 WHEELBASE = (80 + 82) * 0.02
@@ -46,7 +46,7 @@ class PursuitSettings:
 
 
 class PursuitDriver:
-    """Drives one CarRacing world (:class:`~bcgail.envs.carracing.RaceSim`)."""
+    """Drives one CarRacing world (:class:`~bcgail.envs.carracing.env.RaceSim`)."""
 
     def __init__(self, settings: PursuitSettings | None = None) -> None:
         self.settings = settings or PursuitSettings()

@@ -4,7 +4,7 @@ One iteration: rollout -> reward model update -> rewards (normalised) -> GAE ->
 learner update with ``(1 - alpha) * L_PG + alpha * L_BC`` -> filter update -> log.
 The reward model and the extra loss (with its weight alpha from a schedule) are the two
 seams; nothing here knows which method it runs, nor what the extra loss is (the paper's
-method hands in its BC term from ``bcgail.training``).
+method hands in its BC term from ``bcgail.pipeline.training``).
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ from functools import cache
 import torch
 from torch import nn
 
-from bcgail.envs.keydoor import AGENT, AGENT_ON_KEY, AGENT_WITH_KEY
+from bcgail.envs.keydoor.env import AGENT, AGENT_ON_KEY, AGENT_WITH_KEY
 from bcgail.nets.mlp import mlp, one_hot_float
 
 CHANNELS = 8

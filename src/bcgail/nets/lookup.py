@@ -41,7 +41,7 @@ import torch.nn.functional as F
 from torch import nn
 from torch.autograd.function import once_differentiable
 
-from bcgail.envs.keydoor import EMPTY, OBJECTS
+from bcgail.envs.keydoor.env import EMPTY, OBJECTS
 from bcgail.nets import fast_tanh
 from bcgail.nets.grid import AGENT_IDS
 from bcgail.nets.mlp import mlp

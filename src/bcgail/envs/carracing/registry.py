@@ -7,7 +7,7 @@ import gymnasium as gym
 
 ENV_ID = "CarRacingFast-v0"
 MAX_STEPS = 1000
-ENTRY_POINT = "bcgail.envs.carracing:CarRacingFastEnv"
+ENTRY_POINT = "bcgail.envs.carracing.env:CarRacingFastEnv"
 
 
 def is_carracing_fast(env_id: str) -> bool:

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from bcgail.algos.registry import method_for
-from bcgail.atomic import write_json_atomic
+from bcgail.utils.atomic import write_json_atomic
 from bcgail.checkpoint import CHECKPOINT, load_checkpoint
 from bcgail.config import TrainConfig
 from bcgail.errors import UserError
@@ -83,7 +83,7 @@ def check_source(src: Path, config: TrainConfig) -> None:
 
 def continue_into(src: Path, out: Path, config: TrainConfig) -> bool:
     """Seed the new, empty run directory ``out`` (locked by the caller) from ``src``,
-    which :func:`check_source` has accepted (:func:`bcgail.training.prepare` does).
+    which :func:`check_source` has accepted (:func:`bcgail.pipeline.training.prepare` does).
 
     Returns True when the run is complete already (a supervised run, copied whole), False
     when it is to be resumed from the copied checkpoint.

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bcgail.envs.keydoor import (AGENT, AGENT_ON_KEY, AGENT_WITH_KEY, DOOR_LOCKED, DOOR_OPEN,
+from bcgail.envs.keydoor.env import (AGENT, AGENT_ON_KEY, AGENT_WITH_KEY, DOOR_LOCKED, DOOR_OPEN,
                                  GOAL, KEY, MOVES, PICKUP, TOGGLE, WALL)
 
 Cell = tuple[int, int]
@@ -127,7 +127,7 @@ class AStarExpert:
     @classmethod
     def for_env(cls, env_id: str) -> AStarExpert:
         """The expert for the task of a registered Key-Door id; ValueError for another id."""
-        from bcgail.envs.keydoor import keydoor_kwargs
+        from bcgail.envs.keydoor.env import keydoor_kwargs
 
         kwargs = keydoor_kwargs(env_id)
         if kwargs is None:

@@ -209,7 +209,7 @@ def select_runs(suite: Suite, tasks: list[str] | None, methods: list[str] | None
 
 
 def validate_run(config: TrainConfig, where: str) -> None:
-    """The checks :func:`bcgail.training.prepare` makes that need no files or envs: the
+    """The checks :func:`bcgail.pipeline.training.prepare` makes that need no files or envs: the
     config's ranges and the method's rules (:func:`bcgail.algos.registry.resolve`)."""
     from bcgail.algos.registry import resolve
     from bcgail.envs import check_env_id

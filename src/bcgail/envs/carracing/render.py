@@ -18,7 +18,7 @@ The camera follows the car with the car's heading up, the car at 1/2 of the widt
 of the height, and zooms in over the first second. The window's 1000x800 squeeze into a
 square frame gives it 1.25 times as many pixels per metre down the frame as across.
 
-Coverage comes from :mod:`bcgail.envs.carracing_raster` (signed edge accumulation). The
+Coverage comes from :mod:`bcgail.envs.carracing.raster` (signed edge accumulation). The
 ground is one sum of polygons that do not overlap, built once per track
 (:func:`road_scene`): the field, plus each grass patch (grass minus field), plus each tile
 and kerb (its colour minus the field's), minus (grass minus field) for the parts of tiles
@@ -36,8 +36,8 @@ from gymnasium.envs.box2d.car_dynamics import (HULL_POLY1, HULL_POLY2, HULL_POLY
                                                SIZE, WHEEL_R, WHEEL_W, WHEEL_WHITE)
 
 from bcgail.envs import portable_math as pm
-from bcgail.envs.carracing_raster import polygon_edges, rasterize_edges
-from bcgail.envs.carracing_track import GRASS_DIM, PLAYFIELD, SCALE, Track
+from bcgail.envs.carracing.raster import polygon_edges, rasterize_edges
+from bcgail.envs.carracing.track import GRASS_DIM, PLAYFIELD, SCALE, Track
 
 STATE = 96  # the frame is STATE x STATE
 WINDOW_W, WINDOW_H = 1000, 800  # gymnasium's window, squeezed into the frame

@@ -176,7 +176,7 @@ def _pursuit(env_id: str, episodes: int, seed: int) -> Demonstrations:
 
 
 def _astar(env_id: str, episodes: int, seed: int) -> Demonstrations:
-    from bcgail.experts.astar import AStarExpert
+    from bcgail.envs.keydoor.astar import AStarExpert
     from bcgail.experts.collect import record_episodes
 
     return record_episodes(env_id, AStarExpert.for_env(env_id), episodes, seed,

@@ -1,10 +1,10 @@
 """A fast CarRacing from pixels: gymnasium's CarRacing-v3 world, drawn at 96x96 in NumPy.
 
-Same track generation (:mod:`bcgail.envs.carracing_track`), Box2D physics (gymnasium's own
+Same track generation (:mod:`bcgail.envs.carracing.track`), Box2D physics (gymnasium's own
 ``Car``, the same world, tiles and step sizes), rewards and terminations as gymnasium's
 CarRacing-v3 with its defaults (continuous actions ``(steer, gas, brake)``, no domain
 randomisation, a lap done when every tile is visited); the frame is drawn straight at
-96x96 by :mod:`bcgail.envs.carracing_render` instead of at 1000x800 and shrunk.
+96x96 by :mod:`bcgail.envs.carracing.render` instead of at 1000x800 and shrunk.
 
 - Observation: the last 4 frames, gray uint8, ``(4, 96, 96)``, oldest first. At an
   episode's start the older slots are zero (as the stacking of the pytorch-a2c-ppo-acktr
@@ -41,10 +41,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from bcgail.envs.autoreset import final_obs_info
-from bcgail.envs.carracing_registry import MAX_STEPS
-from bcgail.envs.carracing_render import (STATE, CarPose, FrameRenderer, RoadScene, road_scene,
+from bcgail.envs.carracing.registry import MAX_STEPS
+from bcgail.envs.carracing.render import (STATE, CarPose, FrameRenderer, RoadScene, road_scene,
                                           track_scene)
-from bcgail.envs.carracing_track import PLAYFIELD, Track, sample_track
+from bcgail.envs.carracing.track import PLAYFIELD, Track, sample_track
 
 FPS = 50
 FRAME_STACK = 4

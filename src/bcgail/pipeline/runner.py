@@ -25,13 +25,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
-from bcgail.atomic import write_json_atomic
+from bcgail.utils.atomic import write_json_atomic
 from bcgail.config import TrainConfig
 from bcgail.errors import UserError, install_hint
-from bcgail.extend import suite_counterpart
-from bcgail.locks import is_locked, lock_dir, release_dir
+from bcgail.pipeline.extend import suite_counterpart
+from bcgail.utils.locks import is_locked, lock_dir, release_dir
 from bcgail.metrics import read_metrics
-from bcgail.suite import RunSpec, Suite
+from bcgail.pipeline.suite import RunSpec, Suite
 
 QUEUED, RUNNING, DONE, FAILED = "queued", "running", "done", "failed"
 
@@ -72,7 +72,7 @@ class RunState:
 def child_command(config_path: Path, out: Path, continue_from: Path | None = None
                   ) -> list[str]:
     """The command that runs one configured run (this interpreter, this package)."""
-    command = [sys.executable, "-m", "bcgail.runner", str(config_path), str(out)]
+    command = [sys.executable, "-m", "bcgail.pipeline.runner", str(config_path), str(out)]
     return command + ([str(continue_from)] if continue_from is not None else [])
 
 
@@ -177,7 +177,7 @@ def run_suite(suite: Suite, out: Path, workers: int, backend: str = "local",
 
     Holds the lock on ``out`` meanwhile: a second runner on it is refused. With
     ``continue_from`` (the ``--out`` of a shorter suite), each run not yet started goes on
-    from its finished counterpart there (see :mod:`bcgail.extend`).
+    from its finished counterpart there (see :mod:`bcgail.pipeline.extend`).
     """
     lock_suite_dir(out, workers, backend, address)
     try:
@@ -192,7 +192,7 @@ def lock_suite_dir(out: Path, workers: int, backend: str = "local",
     """Check the runner's arguments, then take the lock on ``out`` for this process.
 
     Done before anything is written, so a runner refused here changes nothing; taking it
-    again in the same process is a no-op (see :mod:`bcgail.locks`).
+    again in the same process is a no-op (see :mod:`bcgail.utils.locks`).
     """
     if workers < 1:
         raise UserError(f"--workers must be positive, got {workers}")
@@ -426,9 +426,9 @@ def die_with_runner() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Child entry point: ``python -m bcgail.runner CONFIG_JSON OUT [CONTINUE_FROM]``
+    """Child entry point: ``python -m bcgail.pipeline.runner CONFIG_JSON OUT [CONTINUE_FROM]``
     trains one run."""
-    from bcgail import training
+    from bcgail.pipeline import training
 
     die_with_runner()
     args = sys.argv[1:] if argv is None else argv

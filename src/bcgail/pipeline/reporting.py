@@ -26,12 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from bcgail.atomic import write_atomic
+from bcgail.utils.atomic import write_atomic
 from bcgail.errors import UserError, install_hint
 from bcgail.metrics import steps_to_reach
 from bcgail.paper import paper_normalised, paper_return
-from bcgail.scores import normalized_score
-from bcgail.suite import parse_run_key
+from bcgail.utils.scores import normalized_score
+from bcgail.pipeline.suite import parse_run_key
 
 TARGET = 0.9  # the normalised score that counts as "reached the expert"
 # The one install hint of every message (the README says the same).

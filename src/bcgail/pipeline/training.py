@@ -19,22 +19,22 @@ import torch
 
 from bcgail.algos.bc import BCConfig, BCTerm, ExpertInputs, split_train_val, train_bc
 from bcgail.algos.registry import Method, resolve
-from bcgail.atomic import can_create, write_atomic, write_json_atomic
+from bcgail.utils.atomic import can_create, write_atomic, write_json_atomic
 from bcgail.checkpoint import (CHECKPOINT, check_resumable, load_resume_checkpoint,
                                save_checkpoint)
 from bcgail.config import GRID_ENCODERS, TrainConfig, parse_columns
 from bcgail.data.demonstrations import Demonstrations, check_fits_env, load_demos, save_demos
 from bcgail.envs import make_env, make_vec_env
 from bcgail.envs.factory import env_with_kwargs
-from bcgail.envs.keydoor import keydoor_size
+from bcgail.envs.keydoor.env import keydoor_size
 from bcgail.errors import UserError
 from bcgail.evaluation import EvalResult, evaluate, normalized_score
-from bcgail.extend import check_source, continue_into
+from bcgail.pipeline.extend import check_source, continue_into
 from bcgail.learners.loop import LoopSettings, OnPolicyLoop
 from bcgail.learners.base import LearnerConfig
 from bcgail.learners.policy_gradient import make_policy_gradient
 from bcgail.learners.ppo import make_ppo
-from bcgail.locks import LOCK_FILE, lock_dir, release_dir
+from bcgail.utils.locks import LOCK_FILE, lock_dir, release_dir
 from bcgail.metrics import BC_COLUMNS, COLUMNS, MetricsLogger, truncate_metrics
 from bcgail.nets.agent import Agent
 from bcgail.nets.policy import NetFactory, grid_shape, image_shape, obs_categories, space_dims
@@ -146,7 +146,7 @@ def prepare(config: TrainConfig, out: str | Path,
     the exclusive lock on ``out`` (creating it and its ``.lock`` file), held until
     :func:`run` finishes or the process ends, so a second writer of the same run is refused.
     ``continue_from``: a finished shorter run of the same config that a new ``out`` starts
-    from (see :mod:`bcgail.extend`); ignored when ``out`` already holds this run (a rerun
+    from (see :mod:`bcgail.pipeline.extend`); ignored when ``out`` already holds this run (a rerun
     of the same command resumes it).
     """
     config, method = resolve(config)

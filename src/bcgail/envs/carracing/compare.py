@@ -3,7 +3,7 @@
 Both envs are reset with the same seed (so the same track) and given the same actions;
 the physics is the same, so the car follows the same path, and each of gymnasium's
 96x96 RGB states is turned gray as the fast env's frames are
-(:func:`~bcgail.envs.carracing_render.to_gray`) and compared with the fast env's newest
+(:func:`~bcgail.envs.carracing.render.to_gray`) and compared with the fast env's newest
 frame.
 """
 
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from bcgail.envs.carracing import CarRacingVectorEnv
-from bcgail.envs.carracing_render import BAR_TOP, to_gray
+from bcgail.envs.carracing.env import CarRacingVectorEnv
+from bcgail.envs.carracing.render import BAR_TOP, to_gray
 
 
 @dataclass(frozen=True)
