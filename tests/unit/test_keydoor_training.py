@@ -155,7 +155,7 @@ def test_disc_encoder_picks_the_critics_own_encoder() -> None:
     from bcgail.nets.grid import GridPairNet
     from bcgail.nets.lookup import EgoLookupPairNet
     from bcgail.rewards.log_d import LogDReward
-    from bcgail.pipeline.training import make_reward_model
+    from bcgail.algos.compose import make_reward_model
 
     env = KeyDoorVectorEnv(1, 8)
     spaces = env.single_observation_space, env.single_action_space
@@ -265,7 +265,7 @@ def test_large_minibatches_in_chunks_give_the_same_update(monkeypatch) -> None:
 def test_disc_action_input_head_scores_each_action_from_the_state() -> None:
     from bcgail.algos.registry import method_for
     from bcgail.nets.grid import ActionHead, GridPairNet
-    from bcgail.pipeline.training import make_reward_model
+    from bcgail.algos.compose import make_reward_model
 
     env = KeyDoorVectorEnv(1, 8)
     spaces = env.single_observation_space, env.single_action_space
