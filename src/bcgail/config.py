@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
 from typing import Any
 
 from bcgail.errors import UserError
@@ -333,8 +334,16 @@ class TrainConfig:
         from it: at its default it is what the run ran with (a new setting's default is
         the earlier behaviour), so it does not count as a difference."""
         wanted, defaults = self.to_dict(), TrainConfig().to_dict()
+
+        def same(key: str, a: Any, b: Any) -> bool:
+            # Runs before the demos path was stored absolute recorded it as typed,
+            # relative to where they started: the same file, seen from there.
+            if key == "demos" and isinstance(a, str) and isinstance(b, str):
+                return Path(a).resolve() == Path(b).resolve()
+            return bool(a == b)
+
         return sorted(k for k in set(saved) | set(wanted)
-                      if saved.get(k, defaults.get(k)) != wanted.get(k))
+                      if not same(k, saved.get(k, defaults.get(k)), wanted.get(k)))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:

@@ -44,3 +44,14 @@ def test_the_runner_resumes_an_older_suite_and_refuses_a_changed_one(tmp_path: P
     (out / first.key).mkdir(parents=True)
     (out / first.key / "final.json").write_text("{}")
     check_saved_configs(prepare_states(suite, out), out)
+
+
+def test_a_relative_demos_path_matches_its_absolute_form(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    # Runs before the demos path was stored absolute recorded it as typed; resumed from the
+    # directory they started in, they are the same run.
+    from bcgail.config import TrainConfig
+
+    monkeypatch.chdir(tmp_path)
+    config = TrainConfig(demos=str(tmp_path / "d.npz"))
+    assert config.differences({**config.to_dict(), "demos": "d.npz"}) == []
+    assert config.differences({**config.to_dict(), "demos": "other.npz"}) == ["demos"]

@@ -96,10 +96,6 @@ def check_out_dir(out: Path, config: TrainConfig) -> bool:
         # Where the run came from (version, commit) is not part of its config: a run
         # resumes under a newer commit too.
         saved.pop(PROVENANCE_KEY, None)
-        # Runs before the path was stored absolute recorded it as typed, relative to the
-        # directory they were started from: the same file, when resumed from there.
-        if isinstance(saved.get("demos"), str):
-            saved["demos"] = str(Path(saved["demos"]).resolve())
         # A setting added to bcgail after the run started is absent from its config.json;
         # at its default it is what the run ran with, so the run still resumes.
         differ = config.differences(saved)
