@@ -283,10 +283,8 @@ class TrainConfig:
     device: str = "cpu"
 
     def __post_init__(self) -> None:
-        # JSON and --set give lists and strings: one canonical form, so that a saved
-        # config compares equal to the one that wrote it
-        if isinstance(self.policy_hidden, str):
-            self.policy_hidden = tuple(int(x) for x in self.policy_hidden.split(",") if x)
+        # JSON gives a list: one canonical form, so that a saved config compares equal to
+        # the one that wrote it
         self.policy_hidden = tuple(int(x) for x in self.policy_hidden)
         self.env_kwargs = dict(self.env_kwargs or {})
 

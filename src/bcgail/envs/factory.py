@@ -48,9 +48,9 @@ def import_env_module(env_id: str) -> str:
     return bare
 
 
-def check_env_id(env_id: str) -> None:
-    """Raise :class:`UserError` unless ``env_id`` is a registered gymnasium id (after
-    importing its module, for ``module:Id``)."""
+def check_env_id(env_id: str) -> str:
+    """The id gymnasium knows ``env_id`` by (``Id`` of ``module:Id``, after importing
+    ``module``); :class:`UserError` unless it is registered."""
     bare = import_env_module(env_id)
     try:
         gym.spec(bare)
@@ -58,6 +58,7 @@ def check_env_id(env_id: str) -> None:
         raise UserError(
             f"unknown environment {env_id!r} ({exc}); pass a registered gymnasium id "
             "such as Hopper-v5, or MODULE:ID for an env your module registers") from None
+    return bare
 
 
 # derived id -> (the id it derives from, the kwargs), to word errors in the user's terms
@@ -68,8 +69,7 @@ def env_with_kwargs(env_id: str, kwargs: dict[str, Any] | None) -> str:
     """An id that makes ``env_id`` with ``gym.make``'s ``kwargs`` added to its spec's:
     ``env_id`` itself when there are none, else a derived id registered once (its name
     carries a hash of the kwargs, so that the same kwargs give the same id)."""
-    check_env_id(env_id)
-    bare = import_env_module(env_id)
+    bare = check_env_id(env_id)
     if not kwargs:
         return env_id
     try:
@@ -89,9 +89,9 @@ def env_with_kwargs(env_id: str, kwargs: dict[str, Any] | None) -> str:
 
 def make_env(env_id: str, seed: int | None = None) -> gym.Env:
     """One environment; ``seed`` seeds its first reset and its action space."""
-    check_env_id(env_id)
+    bare = check_env_id(env_id)
     try:
-        env = gym.make(import_env_module(env_id))
+        env = gym.make(bare)
     except (gym.error.Error, ImportError, TypeError) as exc:
         if env_id in _DERIVED:
             base, kwargs = _DERIVED[env_id]
@@ -122,8 +122,7 @@ def make_vec_env(env_id: str, n: int, seed: int, workers: int = 0,
     of the next one and puts the last one in ``info["final_obs"]``, which the rollout needs
     to bootstrap the value at a time-limit truncation.
     """
-    check_env_id(env_id)
-    env_id = import_env_module(env_id)
+    env_id = check_env_id(env_id)
     check_env_workers(workers, n)
     envs: VectorEnv = (local_vec_env(env_id, n, lean) if workers == 0
                        else ParallelVectorEnv(env_id, n, workers, lean))

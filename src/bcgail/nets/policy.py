@@ -376,6 +376,11 @@ class TorchPolicy:
     # or lookups)
     paired: PairedGridConv | None = None
 
+    def __post_init__(self) -> None:
+        # Where the copied nets live (a GPU run's rollouts run them there): found once,
+        # not at every env step; refreshing the weights in place never moves them.
+        self.device = next(self.net.parameters()).device
+
     @torch.no_grad()
     def act_value(self, obs: np.ndarray, rng: np.random.Generator
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -414,9 +419,3 @@ class TorchPolicy:
     def value(self, obs: np.ndarray) -> np.ndarray:
         """State values for a batch of normalised observations."""
         return self.net.value(torch.as_tensor(obs, device=self.device)).cpu().numpy()
-
-    @property
-    def device(self) -> torch.device:
-        """Where the copied nets live (a GPU run's rollouts run them there)."""
-        return self.net.log_std.device if not self.discrete else next(
-            self.net.parameters()).device

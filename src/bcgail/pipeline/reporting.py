@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import math
 import warnings
@@ -101,11 +102,18 @@ def _read_curve(path: Path) -> dict[str, np.ndarray]:
     return {k: np.asarray(v) for k, v in cols.items()}
 
 
+@functools.cache
+def _demos_metadata(path: str) -> dict[str, Any] | None:
+    """A demos file's metadata, read once per report for all the runs that share it."""
+    from bcgail.data.demonstrations import read_metadata
+
+    return read_metadata(path)
+
+
 def _sampled_expert(final: dict[str, Any], config: dict[str, Any]) -> float | None:
     """The sampled-action expert's return of a run: from its ``final.json``, else from its
     demos' metadata. A run of the shipped demos reads them here, wherever it ran (the
     path it recorded is another machine's), as their arrays have not changed since."""
-    from bcgail.data.demonstrations import read_metadata
     from bcgail.shipped import shipped_demos
 
     if final.get("expert_return_sampled") is not None:
@@ -116,9 +124,9 @@ def _sampled_expert(final: dict[str, Any], config: dict[str, Any]) -> float | No
     meta = None
     if env and Path(path).parts[-3:] == ("assets", env, "demos.npz"):
         shipped = shipped_demos(env)
-        meta = read_metadata(shipped) if shipped is not None else None
+        meta = _demos_metadata(str(shipped)) if shipped is not None else None
     elif Path(path).is_file():
-        meta = read_metadata(path)
+        meta = _demos_metadata(path)
     entry = (meta or {}).get("expert_return_sampled")
     return float(entry["mean"]) if entry else None
 

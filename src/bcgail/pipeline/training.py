@@ -354,7 +354,7 @@ def final_record(result: EvalResult, demos: Demonstrations | None, deterministic
                               "deterministic": deterministic}
     meta = demos.metadata if demos is not None else {}
     expert, random = meta.get("expert_return"), meta.get("random_return")
-    if expert and random and "mean" in expert and "mean" in random:
+    if expert and random:
         record.update(expert_return=expert["mean"], random_return=random["mean"],
                       normalized_score=normalized_score(result.mean, expert["mean"],
                                                         random["mean"]))
