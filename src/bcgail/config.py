@@ -258,6 +258,11 @@ class TrainConfig:
     # observation columns the reward model (discriminator, RED) sees as 0, e.g. "27:"
     # for Ant-v5's contact forces, which the authors' Ant-v2 gave as zeros ("": none)
     disc_obs_drop: str = ""
+    # the reward model (discriminator, RED) learns from every k-th transition of each
+    # demo, from a random offset per episode; 1: all of them. The authors' GAIL loads its
+    # experts with subsample_frequency=20 (pytorch-a2c-ppo-acktr-gail's loader); the BC
+    # term always uses every pair
+    disc_demo_subsample: int = 1
     # the image discriminator: frame rows from this one on read black (None: all shown;
     # CarRacingFast-v0: 84, its dashboard); "shift" augments its expert and policy frames
     # by a random translation of up to disc_shift_pad pixels of the full frame; spectral
@@ -464,6 +469,9 @@ class TrainConfig:
             raise UserError("--env-kwargs takes KEY=VALUE pairs (a JSON object in "
                             "config.json)")
         parse_columns(self.disc_obs_drop)
+        if self.disc_demo_subsample < 1:
+            raise UserError(f"--set disc_demo_subsample must be 1 (every pair) or more, got "
+                            f"{self.disc_demo_subsample}")
         if self.disc_hide_rows is not None and self.disc_hide_rows < 0:
             raise UserError(f"--set disc_hide_rows must be a row index (0 or more) or none, "
                             f"got {self.disc_hide_rows}")

@@ -43,6 +43,7 @@ from bcgail.nets.policy import NetFactory, grid_shape, image_shape
 from bcgail.periodic_eval import EVAL_COLUMNS, PeriodicEvaluation
 from bcgail.rewards.background import BackgroundRewardModel
 from bcgail.rewards.dropped import DroppedObservations
+from bcgail.rewards.subsampled import SubsampledExpert, subsample_rows
 from bcgail.overrides import PROVENANCE_KEY, provenance
 from bcgail.shipped import missing_demos_message, shipped_demos
 
@@ -433,6 +434,11 @@ def _run_loop(prep: Prepared, rng: np.random.Generator, generator: torch.Generat
     if cfg.disc_obs_drop:
         reward_model = DroppedObservations(reward_model, parse_columns(
             cfg.disc_obs_drop, int(np.prod(envs.single_observation_space.shape))))
+    if cfg.disc_demo_subsample > 1 and demos is not None:
+        # Its own stream, from the seed alone: a resumed run keeps the same pairs.
+        rows = subsample_rows(demos.episode_lengths, cfg.disc_demo_subsample,
+                              np.random.default_rng([cfg.seed, 20]))
+        reward_model = SubsampledExpert(reward_model, rows)
     with contextlib.ExitStack() as stack:
         stack.callback(periodic.close)
         if cfg.parallel_critic:
