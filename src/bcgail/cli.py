@@ -13,9 +13,10 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from bcgail.algos.registry import METHODS
-from bcgail.utils.atomic import can_create
 from bcgail.config import CNNS, CRITICS, ENCODERS, LEARNERS, TrainConfig
 from bcgail.errors import NumericalError, UserError
+from bcgail.experts.dagger_settings import DaggerSettings
+from bcgail.utils.atomic import can_create
 
 
 # A help text's "{grid:FIELD}" becomes "; Key-Door: VALUE" where the grid world's default
@@ -251,6 +252,22 @@ def build_parser() -> argparse.ArgumentParser:
     et.add_argument("--out", required=True, help="new directory for the expert")
     _add_learner_options(et)
     _add_run_options(et)
+    ed = expert.add_parser("distil", help="distil the CarRacingFast-v0 pursuit driver into a "
+                                          "CNN policy on the frames (DAgger)")
+    ed.add_argument("--out", required=True, help="new directory for the expert")
+    dd = DaggerSettings()
+    for name, text in (("rounds", "DAgger rounds"), ("envs", "envs driven per round"),
+                       ("steps", "steps per env and round"),
+                       ("epochs", "BC epochs over all labelled states, each round"),
+                       ("eval-episodes", "mean-action episodes of the final evaluation")):
+        field = {"envs": "n_envs"}.get(name, name.replace("-", "_"))
+        ed.add_argument(f"--{name}", type=_int, default=getattr(dd, field), dest=field,
+                        help=f"{text} (%(default)s)")
+    ed.add_argument("--beta-decay", type=float, default=dd.beta_decay,
+                    help="round k executes the driver's action with probability "
+                         "beta_decay**k (%(default)s)")
+    ed.add_argument("--seed", type=_int, default=dd.seed, help="random seed (%(default)s)")
+    ed.add_argument("--threads", type=_int, default=1, help="torch threads (%(default)s)")
 
     demos = sub.add_parser("demos", help="make and inspect demonstrations").add_subparsers(
         dest="action", required=True, parser_class=_Parser)
@@ -654,8 +671,8 @@ def cmd_demos_collect(args: argparse.Namespace) -> int:
                              {"kind": "planner", "planner": "pursuit"}, args.random_episodes,
                              bind=pursuit_actor)
     elif args.planner is not None:
-        from bcgail.envs.keydoor.env import keydoor_size
         from bcgail.envs.keydoor.astar import AStarExpert
+        from bcgail.envs.keydoor.env import keydoor_size
 
         if args.algo is not None or args.stochastic:
             raise UserError("--algo and --stochastic do not apply to --planner; drop them")
@@ -836,10 +853,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
         raise UserError(f"--video-max-frames must be positive, got {args.video_max_frames}")
     import numpy as np
 
+    from bcgail.envs.factory import env_with_kwargs
     from bcgail.evaluation import agent_actor, normalized_score, run_episodes
     from bcgail.experts.collect import load_expert
-
-    from bcgail.envs.factory import env_with_kwargs
 
     run = Path(run_arg)
     agent, config = load_expert(run)
@@ -963,6 +979,38 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_expert_distil(args: argparse.Namespace) -> int:
+    """``bcgail expert distil``: DAgger from the pursuit driver into a CNN policy."""
+    import torch
+
+    from bcgail.experts.dagger import distil_pursuit
+
+    settings = DaggerSettings(**{f: getattr(args, f) for f in (
+        "rounds", "n_envs", "steps", "epochs", "eval_episodes", "beta_decay", "seed")})
+    try:
+        settings.validate()
+    except ValueError as exc:
+        raise UserError(f"{exc}; see `bcgail expert distil --help`") from None
+    if args.threads < 1:
+        raise UserError(f"--threads must be positive, got {args.threads}")
+    out = Path(args.out)
+    if out.exists():
+        raise UserError(f"{out} exists; pass a new directory to --out")
+    torch.set_num_threads(args.threads)
+
+    def progress(r: dict) -> None:
+        ret = "-" if r["episode_return"] is None else f"{r['episode_return']:.1f}"
+        print(f"round {r['round']}: driver {r['driver_fraction']:.2f} of steps, episode "
+              f"return {ret}, {r['labelled_states']} labelled states, val loss "
+              f"{r['val_loss']:.3f} ({r['time_drive'] + r['time_fit']:.0f} s)", flush=True)
+
+    distil_pursuit(out, settings, on_round=progress)
+    final = json.loads((out / "final.json").read_text())
+    print(f"expert in {out}: mean-action return {final['eval_return_mean']:.1f} +- "
+          f"{final['eval_return_std']:.1f} over {final['eval_episodes']} tracks")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     try:
@@ -971,7 +1019,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _closed_pipe()
     # Kept for --config, which parses them again to tell typed flags from defaults.
     args.argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"expert": lambda: cmd_train(args, "ppo"),
+    commands = {"expert": lambda: (cmd_expert_distil(args) if args.action == "distil"
+                                   else cmd_train(args, "ppo")),
                 "demos": lambda: {"collect": cmd_demos_collect, "import": cmd_demos_import,
                                   "info": cmd_demos_info,
                                   "video": cmd_demos_video}[args.action](args),
