@@ -78,7 +78,7 @@ class Run:
     @classmethod
     def load(cls, directory: str | Path, net: Callable[[int, int], Any] | None = None) -> Run:
         """A finished run from its directory (the ``--out`` of ``bcgail train``)."""
-        from bcgail.metrics import read_metrics
+        from bcgail.metrics import has_table, read_metrics
         from bcgail.overrides import PROVENANCE_KEY
 
         directory = Path(directory)
@@ -88,7 +88,7 @@ class Run:
                             "--out of a finished `bcgail train`")
         config = json.loads((directory / "config.json").read_text())
         config.pop(PROVENANCE_KEY, None)
-        rows = read_metrics(directory / "metrics.csv") if (directory / "metrics.csv").is_file() \
+        rows = read_metrics(directory / "metrics.csv") if has_table(directory / "metrics.csv") \
             else []
         return cls(directory, TrainConfig.from_dict(config), json.loads(final_path.read_text()),
                    [{k: _number(v) for k, v in row.items()} for row in rows], net)

@@ -430,9 +430,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated method labels to keep, in this order (default: all)")
     rp.add_argument("--per-seed", action="store_true",
                     help="draw every seed's training curve instead of a min-max band")
+    rp.add_argument("--svg", action="store_true",
+                    help="also write each figure as SVG (default: PNG only)")
     rp.add_argument("--save-runs", default=None, metavar="ARCHIVE",
                     help="also copy each finished run's small files (config, final "
-                         "evaluation, metrics, the trained policy; no checkpoints) into "
+                         "evaluation, metrics packed as .npz, the trained policy; no "
+                         "checkpoints) into "
                          "ARCHIVE, a suite "
                          "directory to commit beside the report: `bcgail report ARCHIVE` "
                          "rebuilds it, and `cp -r ARCHIVE/. OUT/` lets `bcgail run` resume "
@@ -969,7 +972,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     if args.save_runs is not None and len(args.dirs) != 1:
         raise UserError("--save-runs takes the runs of one suite directory; pass one DIR")
     path = write_report([Path(d) for d in args.dirs], Path(args.out) if args.out else None,
-                        tasks=args.tasks, methods=args.methods, per_seed=args.per_seed)
+                        tasks=args.tasks, methods=args.methods, per_seed=args.per_seed,
+                        svg=args.svg)
     print(f"wrote {path}")
     if args.save_runs is not None:
         from bcgail.pipeline.archive import save_runs

@@ -11,11 +11,15 @@ from typing import Any
 import numpy as np
 
 from bcgail.utils.atomic import DISK_FULL, DiskFullError, write_atomic
+from bcgail.utils.packed_csv import packed_path, unpack_csv
 
 COLUMNS = ["iteration", "env_steps", "episode_return", "episodes", "alpha", "policy_loss",
            "value_loss", "bc_loss", "entropy", "approx_kl", "disc_loss", "disc_acc_expert",
            "disc_acc_policy", "reward_mean", "lr", "steps_per_s", "time_collect",
            "time_reward", "time_update", "wall_time", "critic_gap"]
+# How long things took: machine noise, not results (a run repeated gives other values);
+# archives keep them to float32 precision, every other column exactly.
+TIMING_COLUMNS = ("steps_per_s", "time_collect", "time_reward", "time_update", "wall_time")
 # Supervised BC logs epochs, not iterations: only the columns that mean something there
 # (``iteration`` is the epoch; ``env_steps`` stays 0, BC takes no env steps).
 BC_COLUMNS = ["iteration", "env_steps", "alpha", "bc_loss", "val_loss", "best_val_loss",
@@ -78,12 +82,24 @@ class MetricsLogger:
 
 def read_metrics(path: str | Path) -> list[dict[str, str]]:
     """The rows of a ``metrics.csv`` as dicts of strings, without an unterminated last
-    line (one cut short by a crash, or being appended as this reads)."""
+    line (one cut short by a crash, or being appended as this reads).
+
+    Where only the packed form is there (``metrics.npz``: an archived run, see
+    :mod:`bcgail.utils.packed_csv`), its rows are read instead.
+    """
+    path = Path(path)
+    if not path.exists() and packed_path(path).is_file():
+        return list(csv.DictReader(io.StringIO(unpack_csv(packed_path(path)), newline="")))
     with open(path, newline="") as f:
         text = f.read()
     if text and not text.endswith("\n"):
         text = text[:text.rfind("\n") + 1]
     return list(csv.DictReader(io.StringIO(text, newline="")))
+
+
+def has_table(path: str | Path) -> bool:
+    """Whether the CSV table ``path`` is there, as text or packed."""
+    return Path(path).is_file() or packed_path(Path(path)).is_file()
 
 
 def _header(path: Path) -> list[str]:

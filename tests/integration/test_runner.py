@@ -6,6 +6,7 @@ import io
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from bcgail.errors import UserError
@@ -172,7 +173,19 @@ def test_a_grid_run_in_stages_keeps_every_stage_and_travels_as_an_archive(
     assert "saved 4 finished runs" in proc.stdout
     assert "| gail-a2c |" in (out / "report.md").read_text()
     kept = sorted(p.name for p in archive.rglob("*") if p.is_file() and ".suite" not in p.parts)
-    assert kept == sorted(["config.json", "final.json", "metrics.csv", "policy.pt"] * 4)
+    assert kept == sorted(["config.json", "final.json", "metrics.npz", "policy.pt"] * 4)
+    # The metrics are packed, and read back as the run's rows (timings to float32).
+    from bcgail.metrics import TIMING_COLUMNS, read_metrics
+
+    one = next(p.parent for p in archive.rglob("metrics.npz"))
+    packed = read_metrics(one / "metrics.csv")
+    original = read_metrics(out / one.relative_to(archive) / "metrics.csv")
+    assert len(packed) == len(original) > 0
+    for got, want in zip(packed, original):
+        assert {k: v for k, v in got.items() if k not in TIMING_COLUMNS} == \
+            {k: v for k, v in want.items() if k not in TIMING_COLUMNS}
+        assert all(np.float32(float(got[k])) == np.float32(float(want[k]))
+                   for k in TIMING_COLUMNS if want[k])
     # A published agent evaluates from the archive, its anchors from its final.json.
     seed_dir = next(p.parent for p in archive.rglob("policy.pt"))
     proc = bcgail("eval", str(seed_dir), "--episodes", "2", "--json")

@@ -176,16 +176,19 @@ def test_a_task_whose_budgets_differ_widely_gets_a_log_steps_axis() -> None:
     assert steps_scale([]) == "linear"
 
 
-def test_report_writes_png_and_svg_figures_and_profiles(tmp_path: Path) -> None:
+def test_report_writes_png_figures_and_profiles_and_svg_on_request(tmp_path: Path) -> None:
     from bcgail.pipeline.reporting import write_report
 
-    root = _suite_dir(tmp_path / "s", "s", {"Hopper-v5/gail/seed0": 40.0,
-                                            "Hopper-v5/gail/seed1": 60.0,
-                                            "Hopper-v5/bc-gail/seed0": 80.0})
+    runs = {"Hopper-v5/gail/seed0": 40.0, "Hopper-v5/gail/seed1": 60.0,
+            "Hopper-v5/bc-gail/seed0": 80.0}
+    root = _suite_dir(tmp_path / "s", "s", runs)
     report = write_report(root, per_seed=True)
     names = {p.name for p in root.iterdir()}
-    assert {"curves-Hopper-v5.png", "curves-Hopper-v5.svg", "profiles.png",
-            "profiles.svg"} <= names
+    assert {"curves-Hopper-v5.png", "profiles.png"} <= names
+    assert not any(n.endswith(".svg") for n in names)
+    vector = _suite_dir(tmp_path / "v", "v", runs)
+    write_report(vector, svg=True)
+    assert {"curves-Hopper-v5.svg", "profiles.svg"} <= {p.name for p in vector.iterdir()}
     text = report.read_text()
     assert "thin lines: each seed; thick: their mean" in text
     assert "![profiles](profiles.png)" in text

@@ -2,7 +2,9 @@
 
 A suite directory holds checkpoints and TensorBoard logs (megabytes per run) that a
 report does not need. :func:`save_runs` copies what it does need, for each finished run
-(``config.json``, ``final.json``, ``metrics.csv`` and BC's ``bc_history.csv``), and the
+(``config.json``, ``final.json``, and ``metrics.csv`` and BC's ``bc_history.csv`` packed
+by column as ``.npz``, a seventh of their size: :mod:`bcgail.utils.packed_csv`; timings
+to float32 precision, every other cell exactly), and the
 trained agent (``policy.pt``: weights and observation filter, about 50 kB for the MuJoCo
 MLPs; ``policy_best.pt`` too where the run evaluated during training), with the suite's
 ``.suite/`` description, into a directory that is itself a suite directory:
@@ -21,11 +23,41 @@ import shutil
 from pathlib import Path
 
 from bcgail.errors import UserError
+from bcgail.metrics import TIMING_COLUMNS
+from bcgail.utils.atomic import write_atomic
+from bcgail.utils.packed_csv import pack_csv, packed_path
 
 # What a finished run keeps: enough for the report, for the runner to count it done, and
 # to act again (the published agent).
 RUN_FILES = ("config.json", "final.json", "metrics.csv", "bc_history.csv", "policy.pt",
              "policy_best.pt")
+# Kept packed (exact, checked as packed), which readers take in place of the CSV.
+PACKED = ("metrics.csv", "bc_history.csv")
+
+
+def _keep_packed(source: Path, target: Path) -> None:
+    """``source`` (a CSV, or its packed form in an archive saved again) packed at
+    ``target``'s packed path, replacing an older copy in either form."""
+    packed = packed_path(target)
+    if source.is_file():
+        data = pack_csv(source.read_bytes().decode(), approximate=TIMING_COLUMNS)
+        write_atomic(packed, lambda tmp: tmp.write_bytes(data))
+    elif packed_path(source).is_file() and packed_path(source).resolve() != packed.resolve():
+        shutil.copy2(packed_path(source), packed)
+    else:
+        return
+    target.unlink(missing_ok=True)
+
+
+def pack_archive(root: Path) -> int:
+    """Pack, in place, every ``metrics.csv`` and ``bc_history.csv`` under the archive
+    ``root`` (one saved before archives were packed); returns how many were packed."""
+    count = 0
+    for name in PACKED:
+        for path in sorted(root.rglob(name)):
+            _keep_packed(path, path)
+            count += 1
+    return count
 
 
 def save_runs(root: Path, dest: Path) -> list[str]:
@@ -49,7 +81,9 @@ def save_runs(root: Path, dest: Path) -> list[str]:
         target = dest / key
         target.mkdir(parents=True, exist_ok=True)
         for name in RUN_FILES:
-            if (run / name).is_file():
+            if name in PACKED:
+                _keep_packed(run / name, target / name)
+            elif (run / name).is_file():
                 shutil.copy2(run / name, target / name)
         config = root / ".suite" / f"{key}.json"
         if config.is_file():

@@ -33,8 +33,9 @@ from bcgail.overrides import PROVENANCE_KEY, provenance, read_config_file
 BUDGET_KEYS = ("steps", "lr_horizon")
 # Copied for a loop method (the checkpoint last, see below); everything a finished run
 # has besides these (policy.pt, final.json) belongs to the shorter run only.
-LOOP_FILES = ("metrics.csv", "bc_history.csv")
-SUPERVISED_FILES = ("metrics.csv", "bc_history.csv", "policy.pt", "final.json")
+# (``.npz``: the packed tables of a run saved to a report's archive.)
+LOOP_FILES = ("metrics.csv", "bc_history.csv", "metrics.npz", "bc_history.npz")
+SUPERVISED_FILES = (*LOOP_FILES, "policy.pt", "final.json")
 
 
 def differences(saved: dict[str, Any], config: TrainConfig) -> list[str]:

@@ -14,8 +14,8 @@
 
 from __future__ import annotations
 
-import csv
 import functools
+import io
 import json
 import math
 import warnings
@@ -29,7 +29,7 @@ import numpy as np
 
 from bcgail.utils.atomic import write_atomic
 from bcgail.errors import UserError, install_hint
-from bcgail.metrics import steps_to_reach
+from bcgail.metrics import read_metrics, steps_to_reach
 from bcgail.paper import paper_normalised, paper_return
 from bcgail.utils.scores import normalized_score
 from bcgail.pipeline.suite import parse_run_key
@@ -88,17 +88,16 @@ def _read_curve(path: Path) -> dict[str, np.ndarray]:
 
     cols: dict[str, list[float]] = {k: [] for k in ("steps", "curve", "episodes", "alpha",
                                                      "disc_acc", "evals")}
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            if not row.get("env_steps"):
-                continue
-            cols["steps"].append(int(float(row["env_steps"])))
-            cols["curve"].append(number(row, "episode_return", np.nan))
-            cols["episodes"].append(number(row, "episodes", 1.0))
-            cols["alpha"].append(number(row, "alpha", np.nan))
-            cols["disc_acc"].append((number(row, "disc_acc_expert", np.nan)
-                                     + number(row, "disc_acc_policy", np.nan)) / 2)
-            cols["evals"].append(number(row, "eval_return", np.nan))
+    for row in read_metrics(path):  # the CSV, or an archive's packed metrics.npz
+        if not row.get("env_steps"):
+            continue
+        cols["steps"].append(int(float(row["env_steps"])))
+        cols["curve"].append(number(row, "episode_return", np.nan))
+        cols["episodes"].append(number(row, "episodes", 1.0))
+        cols["alpha"].append(number(row, "alpha", np.nan))
+        cols["disc_acc"].append((number(row, "disc_acc_expert", np.nan)
+                                 + number(row, "disc_acc_policy", np.nan)) / 2)
+        cols["evals"].append(number(row, "eval_return", np.nan))
     return {k: np.asarray(v) for k, v in cols.items()}
 
 
@@ -458,13 +457,31 @@ def _steps_axis(ax: Any, scale: str = "linear") -> None:
     ax.set_xlabel("environment steps" + (" (log scale)" if scale == "log" else ""))
 
 
-def _save(fig: Any, path: Path) -> Path:
-    """``path`` (PNG at :data:`DPI`) and the same figure as SVG beside it."""
-    for target, fmt in ((path, "png"), (path.with_suffix(".svg"), "svg")):
-        # bbox_inches="tight" keeps the legend, which sits outside the axes.
-        write_atomic(target, lambda tmp, fmt=fmt: fig.savefig(
-            tmp, dpi=DPI, format=fmt, bbox_inches="tight"))
+def _save(fig: Any, path: Path, svg: bool = False) -> Path:
+    """``path`` (PNG at :data:`DPI`) and, with ``svg``, the same figure as SVG beside it
+    (a vector copy on request: it doubles a report's size)."""
+    # bbox_inches="tight" keeps the legend, which sits outside the axes.
+    png = io.BytesIO()
+    fig.savefig(png, dpi=DPI, format="png", bbox_inches="tight")
+    data = opaque_png(png.getvalue())
+    write_atomic(path, lambda tmp: tmp.write_bytes(data))
+    if svg:
+        write_atomic(path.with_suffix(".svg"), lambda tmp: fig.savefig(
+            tmp, dpi=DPI, format="svg", bbox_inches="tight"))
     return path
+
+
+def opaque_png(data: bytes) -> bytes:
+    """A PNG without its alpha channel where every pixel is opaque (matplotlib's always
+    are, on a white figure), recompressed: the same pixels in a tenth less space."""
+    from PIL import Image
+
+    image = Image.open(io.BytesIO(data))
+    if image.mode == "RGBA" and image.getextrema()[3] == (255, 255):
+        image = image.convert("RGB")
+    out = io.BytesIO()
+    image.save(out, format="PNG", optimize=True)
+    return out.getvalue()
 
 
 def _legend_outside(ax: Any) -> None:
@@ -483,10 +500,10 @@ def _band_text(per_seed: bool) -> str:
 
 
 def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], out: Path,
-                window: int, per_seed: bool = False) -> list[Path]:
-    """One figure per task (PNG and SVG): mean training return over seeds with a min-max
-    band, or every seed's curve with ``per_seed``; a method that takes no env steps (bc)
-    is a level line at its final evaluation return."""
+                window: int, per_seed: bool = False, svg: bool = False) -> list[Path]:
+    """One figure per task (PNG, and SVG with ``svg``): mean training return over seeds
+    with a min-max band, or every seed's curve with ``per_seed``; a method that takes no
+    env steps (bc) is a level line at its final evaluation return."""
     plt = _pyplot()
     paths = []
     for task in tasks:
@@ -529,13 +546,13 @@ def plot_curves(results: list[RunResult], tasks: list[str], methods: list[str], 
         ax.set_ylabel(f"training episode return\n(episodes of the last {window} iterations)")
         ax.set_title(f"{task}\n{_band_text(per_seed)}", fontsize=9)
         _legend_outside(ax)
-        paths.append(_save(fig, out / f"curves-{task}.png"))
+        paths.append(_save(fig, out / f"curves-{task}.png", svg))
         plt.close(fig)
     return paths
 
 
 def plot_evaluations(results: list[RunResult], tasks: list[str], methods: list[str],
-                     out: Path) -> list[Path]:
+                     out: Path, svg: bool = False) -> list[Path]:
     """One figure per task whose runs evaluated during training (``eval_every``): the
     evaluation return against env steps, mean over seeds with a min-max band; none for
     tasks without such runs."""
@@ -567,13 +584,13 @@ def plot_evaluations(results: list[RunResult], tasks: list[str], methods: list[s
         ax.set_ylabel("evaluation return\n(fixed-seed episodes during training)")
         ax.set_title(f"{task}\n{_band_text(False)}", fontsize=9)
         _legend_outside(ax)
-        paths.append(_save(fig, out / f"eval-{task}.png"))
+        paths.append(_save(fig, out / f"eval-{task}.png", svg))
         plt.close(fig)
     return paths
 
 
-def plot_signals(results: list[RunResult], tasks: list[str], methods: list[str], out: Path
-                 ) -> list[Path]:
+def plot_signals(results: list[RunResult], tasks: list[str], methods: list[str], out: Path,
+                 svg: bool = False) -> list[Path]:
     """One figure per task: alpha (the BC weight) and the discriminator's accuracy (mean
     of its accuracies on expert and policy pairs) over training, mean over seeds with a
     min-max band. Methods without a BC term or a discriminator are left out of a panel."""
@@ -621,13 +638,13 @@ def plot_signals(results: list[RunResult], tasks: list[str], methods: list[str],
         axes[1].legend(handles.values(), handles.keys(), fontsize=7, loc="upper left",
                        bbox_to_anchor=(1.01, 1.0), frameon=False)
         fig.tight_layout()
-        paths.append(_save(fig, out / f"training-{task}.png"))
+        paths.append(_save(fig, out / f"training-{task}.png", svg))
         plt.close(fig)
     return paths
 
 
-def plot_profiles(scores: dict[str, np.ndarray], out: Path, reps: int = 2000, seed: int = 0
-                  ) -> Path | None:
+def plot_profiles(scores: dict[str, np.ndarray], out: Path, reps: int = 2000, seed: int = 0,
+                  svg: bool = False) -> Path | None:
     """rliable's performance profiles: per method, the fraction of (task, seed) runs whose
     final normalised score exceeds tau, with 95 % stratified-bootstrap bands. None for
     fewer than two runs in all."""
@@ -660,7 +677,7 @@ def plot_profiles(scores: dict[str, np.ndarray], out: Path, reps: int = 2000, se
               bbox_to_anchor=(1.01, 1.0), frameon=False)
     ax.set_title("performance profiles over all tasks and seeds\n(band: 95 % stratified "
                  "bootstrap CI)", fontsize=9)
-    path = _save(fig, out / "profiles.png")
+    path = _save(fig, out / "profiles.png", svg)
     plt.close(fig)
     return path
 
@@ -743,8 +760,7 @@ def paper_section(results: list[RunResult], tasks: list[str], methods: list[str]
 
 def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: int = 5,
                  tasks: Sequence[str] | None = None, methods: Sequence[str] | None = None,
-                 per_seed: bool = False
-                 ) -> Path:
+                 per_seed: bool = False, svg: bool = False) -> Path:
     """Write ``report.md`` and the curve figures for the suite(s) in ``roots``.
 
     Several directories are pooled (e.g. an ablation beside the baselines of another
@@ -843,25 +859,26 @@ def write_report(roots: Path | Sequence[Path], out: Path | None = None, window: 
             cells.append(_fmt(float(np.mean([area_under_curve(r, window) for r in runs])), 3))
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
     lines += gail_reference_section(results, tasks, methods, window)
-    figures = plot_curves(results, tasks, methods, out, window, per_seed)
+    figures = plot_curves(results, tasks, methods, out, window, per_seed, svg)
     lines += ["", "## Curves", "",
               f"Training return per task ({_band_text(per_seed)}; the legend gives each "
-              "method's number of seeds). Each figure is also an SVG of the same name.", ""]
+              "method's number of seeds)."
+              + (" Each figure is also an SVG of the same name." if svg else ""), ""]
     lines += [f"![{p.stem}]({p.name})" for p in figures] + [""]
-    evaluations = plot_evaluations(results, tasks, methods, out)
+    evaluations = plot_evaluations(results, tasks, methods, out, svg)
     if evaluations:
         lines += ["## Evaluation during training", "",
                   "The return of the evaluations during training (`eval_every`: the same "
                   f"seeds each time) against env steps; {_band_text(False)}.", ""]
         lines += [f"![{p.stem}]({p.name})" for p in evaluations] + [""]
-    signals = plot_signals(results, tasks, methods, out)
+    signals = plot_signals(results, tasks, methods, out, svg)
     if signals:
         lines += ["## Alpha and discriminator accuracy", "",
                   "The BC weight alpha and the discriminator's accuracy (mean of its "
                   "accuracies on expert and on policy pairs) per iteration; "
                   f"{_band_text(False)}.", ""]
         lines += [f"![{p.stem}]({p.name})" for p in signals] + [""]
-    profile = plot_profiles(finite, out)
+    profile = plot_profiles(finite, out, svg=svg)
     if profile is not None:
         lines += ["## Performance profiles", "",
                   "The fraction of a method's (task, seed) runs whose final expert-normalised "
