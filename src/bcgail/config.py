@@ -36,7 +36,11 @@ CARRACING_DEFAULTS: dict[str, Any] = {
     "disc_warmup_iterations": 0, "n_demos": 20, "steps": 1_000_000, "cnn": "small",
     # the bottom bar (score digits, speed, ABS, steering, gyro: rows 84 to 95) tells
     # expert from novice by itself; the discriminator sees it black (issue 34)
-    "disc_hide_rows": 84}
+    "disc_hide_rows": 84,
+    # BC's epoch budget (and the linear decay of its learning rate): on the distilled
+    # expert's demos the validation loss still falls at epoch 80 of 1,000, at about 10 s
+    # an epoch on one CPU core; 100 epochs fit its 18,589 frames in minutes
+    "bc_epochs": 100}
 DISC_ACTIONS = ("executed", "sampled")
 # augmentation of the image discriminator's frames, per minibatch: "none", or "shift" (a
 # random translation: replicate-pad, then crop back to size, as DrQ and LAIL do)

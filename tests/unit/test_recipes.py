@@ -1,5 +1,7 @@
-"""Demonstrations shipped as a recipe (CarRacingFast-v0): rebuilt on first use, checked
-against the recipe episode by episode, cached, and refused when a rebuild differs."""
+"""Demonstrations shipped as a recipe: rebuilt on first use, checked against the recipe
+episode by episode, cached, and refused when a rebuild differs. The pursuit driver's 20
+CarRacingFast-v0 laps, the env's default demos until the distilled expert's replaced them,
+are kept as ``pursuit.recipe.json``."""
 
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ SEED8 = 8  # the shortest of the 20 laps (725 steps)
 
 
 def carracing_recipe() -> dict:
-    return read_recipe(ASSETS / ID / RECIPE_NAME)
+    return read_recipe(ASSETS / ID / "pursuit.recipe.json")
 
 
 def one_lap_recipe(data: Path) -> dict:
@@ -39,14 +41,29 @@ def one_lap_recipe(data: Path) -> dict:
     return small
 
 
-def test_no_shipped_file_is_over_10_mb() -> None:
+def test_no_shipped_file_is_over_10_mb_but_carracing_s_demos_under_20() -> None:
     big = [str(p.relative_to(ASSETS)) for p in ASSETS.rglob("*")
            if p.is_file() and p.stat().st_size > 10_000_000]
-    assert big == []
+    assert big == [f"{ID}/demos.npz"]
+    assert (ASSETS / ID / "demos.npz").stat().st_size < 20_000_000
 
 
-def test_carracing_ships_a_recipe_of_20_pursuit_laps() -> None:
-    assert not (ASSETS / ID / "demos.npz").exists()
+def test_carracing_ships_the_distilled_expert_s_demos_and_the_expert() -> None:
+    from bcgail.experts.collect import load_expert
+
+    assert shipped_demos(ID) == ASSETS / ID / "demos.npz"
+    demos = load_demos(ASSETS / ID / "demos.npz")
+    meta = demos.metadata
+    assert meta["source"]["kind"] == "bcgail-expert" and meta["source"]["deterministic"]
+    assert meta["source"]["expert"].endswith(f"assets/{ID}/expert")
+    assert len(demos.episode_lengths) == 20 and meta["frame_stack"] == 4
+    assert meta["expert_return"]["mean"] >= 800  # the issue's bar; the paper's expert: 740
+    assert meta["expert_return_sampled"]["mean"] < meta["expert_return"]["mean"]
+    _, config = load_expert(ASSETS / ID / "expert")
+    assert config["env"] == ID and config["algo"] == "dagger-pursuit"
+
+
+def test_carracing_keeps_a_recipe_of_20_pursuit_laps() -> None:
     recipe = carracing_recipe()
     meta = recipe["metadata"]
     assert meta["source"] == {"kind": "planner", "planner": "pursuit", "seed": 0}

@@ -45,6 +45,17 @@ def test_shipped_suite_loads(name: str) -> None:
     assert len({r.key for r in suite.runs}) == len(suite.runs)
 
 
+def test_carracing_runs_at_the_authors_budgets_and_lite_is_its_prefix() -> None:
+    full = {r.key: r.config for r in load_suite("carracing").runs}
+    lite = {r.key: r.config for r in load_suite("carracing-lite").runs}
+    assert full.keys() == lite.keys() and len(full) == 15
+    for key, config in full.items():
+        # The authors' script gives GAIL no --num-env-steps: their default, 10M.
+        assert config.steps == (10_000_000 if "/gail/" in key else 1_000_000), key
+        assert config.eval_episodes == 20 and config.n_demos == 20
+        assert dataclasses.replace(config, steps=300_000, lr_horizon=config.steps) == lite[key]
+
+
 @pytest.mark.parametrize("name", ["ablation-alpha", "frozen-discriminator"])
 def test_lite_ablation_differs_from_the_full_one_only_in_steps(name: str) -> None:
     full = {r.key: r.config for r in load_suite(name).runs}

@@ -112,7 +112,9 @@ def _demos_metadata(path: str) -> dict[str, Any] | None:
 def _sampled_expert(final: dict[str, Any], config: dict[str, Any]) -> float | None:
     """The sampled-action expert's return of a run: from its ``final.json``, else from its
     demos' metadata. A run of the shipped demos reads them here, wherever it ran (the
-    path it recorded is another machine's), as their arrays have not changed since."""
+    path it recorded is another machine's), if they are still the demos it learned from:
+    their expert return is the one the run recorded (CarRacing's shipped demos changed
+    expert, for one)."""
     from bcgail.shipped import shipped_demos
 
     if final.get("expert_return_sampled") is not None:
@@ -124,6 +126,9 @@ def _sampled_expert(final: dict[str, Any], config: dict[str, Any]) -> float | No
     if env and Path(path).parts[-3:] == ("assets", env, "demos.npz"):
         shipped = shipped_demos(env)
         meta = _demos_metadata(str(shipped)) if shipped is not None else None
+        recorded = (meta or {}).get("expert_return") or {}
+        if recorded.get("mean") != final.get("expert_return"):
+            return None
     elif Path(path).is_file():
         meta = _demos_metadata(path)
     entry = (meta or {}).get("expert_return_sampled")
