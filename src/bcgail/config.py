@@ -37,10 +37,13 @@ CARRACING_DEFAULTS: dict[str, Any] = {
     # the bottom bar (score digits, speed, ABS, steering, gyro: rows 84 to 95) tells
     # expert from novice by itself; the discriminator sees it black (issue 34)
     "disc_hide_rows": 84,
-    # BC's epoch budget (and the linear decay of its learning rate): on the distilled
-    # expert's demos the validation loss still falls at epoch 80 of 1,000, at about 10 s
-    # an epoch on one CPU core; 100 epochs fit its 18,589 frames in minutes
-    "bc_epochs": 100}
+    # BC's epoch budget (and the linear decay of its learning rate). On the distilled
+    # expert's demos the validation loss is still falling at epoch 80 of 1,000 (the
+    # policy's std shrinking), at 5-10 s an epoch on a CPU core, so patience would not
+    # stop it for hours. 100 epochs are too few: Adam moves log_std by at most about the
+    # learning rate a step, so the std ends at 0.23 and sampled-action BC scores 0.47 and
+    # 0.10 on seeds 0 and 1 (mean actions: 1.00 and 1.00)
+    "bc_epochs": 250}
 DISC_ACTIONS = ("executed", "sampled")
 # augmentation of the image discriminator's frames, per minibatch: "none", or "shift" (a
 # random translation: replicate-pad, then crop back to size, as DrQ and LAIL do)
