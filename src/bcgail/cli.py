@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from bcgail.algos.registry import METHODS
-from bcgail.config import CNNS, CRITICS, ENCODERS, LEARNERS, TrainConfig
+from bcgail.config import CARRACING_DEFAULTS, CNNS, CRITICS, ENCODERS, LEARNERS, TrainConfig
 from bcgail.errors import NumericalError, UserError
 from bcgail.experts.dagger_settings import DaggerSettings
 from bcgail.utils.atomic import can_create
@@ -371,8 +371,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--red-out-dim", type=_int, default=d.red_out_dim,
                    help="output size of the RED nets; the original RED uses 128 (%(default)s)")
     g = tr.add_argument_group("supervised BC (bc, bc-pretrain-gail)")
-    g.add_argument("--bc-epochs", type=_int, default=d.bc_epochs,
-                   help="maximum epochs (%(default)s)")
+    # No default here: a flag's default would override the env's (CarRacing's 250).
+    g.add_argument("--bc-epochs", type=_int, default=None,
+                   help=f"maximum epochs ({d.bc_epochs}; CarRacingFast-v0: "
+                        f"{CARRACING_DEFAULTS['bc_epochs']})")
     g.add_argument("--pretrain-obs", default=None, choices=["frozen", "raw"],
                    help="bc-pretrain-gail: frozen (the filter is fitted to the expert states "
                         "for BC and kept for GAIL) or raw (BC on raw states, then GAIL "

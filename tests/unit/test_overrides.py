@@ -78,3 +78,15 @@ def test_messages_name_set_for_fields_without_a_flag() -> None:
     assert name_set_flags("--n-envs must be positive", flags, {}) == "--n-envs must be positive"
     assert name_set_flags("--n-envs must be positive", flags, {"n_envs": 0}) == \
         "--set n_envs must be positive"
+
+
+@pytest.mark.parametrize("env", ["Hopper-v5", "KeyDoorRef-8x8-v0", "CarRacingFast-v0"])
+@pytest.mark.parametrize("algo", ["bc", "gail", "bc-gail"])
+def test_flags_not_given_leave_the_env_s_defaults(env: str, algo: str) -> None:
+    # A flag's own default must not override an env default (CarRacing's bc_epochs was).
+    from bcgail.cli import _config_from_args, build_parser
+
+    argv = ["train", "--algo", algo, "--env", env, "--out", "unused"]
+    args = build_parser().parse_args(argv)
+    args.argv = argv
+    assert _config_from_args(args, algo) == TrainConfig.for_env(env, algo=algo)
