@@ -31,7 +31,8 @@ from bcgail.utils.packed_csv import pack_csv, packed_path
 # to act again (the published agent).
 RUN_FILES = ("config.json", "final.json", "metrics.csv", "bc_history.csv", "policy.pt",
              "policy_best.pt")
-# Kept packed (exact, checked as packed), which readers take in place of the CSV.
+# Kept packed (exact but for the timings; checked as packed), which readers take in place
+# of the CSV.
 PACKED = ("metrics.csv", "bc_history.csv")
 
 
