@@ -52,7 +52,8 @@ def test_wheel_holds_the_shipped_data(wheel: Path) -> None:
         assert f"bcgail/assets/{env_id}/demos.npz" in names
     assert "bcgail/assets/Hopper-v5/expert/policy.pt" in names
     assert "bcgail/assets/Hopper-v5/expert/config.json" in names
-    assert "bcgail/assets/CarRacingFast-v0/demos.npz" in names
+    assert "bcgail/assets/CarRacingFast-v0/demos.recipe.json" in names
+    assert "bcgail/assets/CarRacingFast-v0/demos.actions.npz" in names
     assert "bcgail/assets/CarRacingFast-v0/expert/policy.pt" in names
     assert "bcgail/assets/CarRacingFast-v0/pursuit.recipe.json" in names
     assert {"bcgail/suites/paper-mujoco.toml", "bcgail/suites/tiny.toml"} <= names

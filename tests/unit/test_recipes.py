@@ -41,18 +41,20 @@ def one_lap_recipe(data: Path) -> dict:
     return small
 
 
-def test_no_shipped_file_is_over_10_mb_but_carracing_s_demos_under_20() -> None:
+def test_no_shipped_file_is_over_10_mb() -> None:
     big = [str(p.relative_to(ASSETS)) for p in ASSETS.rglob("*")
            if p.is_file() and p.stat().st_size > 10_000_000]
-    assert big == [f"{ID}/demos.npz"]
-    assert (ASSETS / ID / "demos.npz").stat().st_size < 20_000_000
+    assert big == []
 
 
-def test_carracing_ships_the_distilled_expert_s_demos_and_the_expert() -> None:
+def test_carracing_ships_the_distilled_expert_s_demos_as_a_replay_and_the_expert(
+        tmp_path: Path, monkeypatch) -> None:
     from bcgail.experts.collect import load_expert
 
-    assert shipped_demos(ID) == ASSETS / ID / "demos.npz"
-    demos = load_demos(ASSETS / ID / "demos.npz")
+    assert not (ASSETS / ID / "demos.npz").exists()
+    assert read_recipe(ASSETS / ID / RECIPE_NAME)["replay"] == "demos.actions.npz"
+    monkeypatch.setenv("BCGAIL_CACHE", str(tmp_path / "cache"))
+    demos = load_demos(shipped_demos(ID))  # the recorded actions played again, checked
     meta = demos.metadata
     assert meta["source"]["kind"] == "bcgail-expert" and meta["source"]["deterministic"]
     assert meta["source"]["expert"].endswith(f"assets/{ID}/expert")

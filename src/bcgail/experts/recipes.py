@@ -35,7 +35,7 @@ RECIPE_FORMAT = "bcgail.demos-recipe"
 RECIPE_VERSION = 1
 RECIPE_NAME = "demos.recipe.json"
 # Metadata a rebuild does not measure again (see the module docstring).
-ANCHORS = ("random_return", "random_gaussian_return")
+ANCHORS = ("random_return", "random_gaussian_return", "expert_return_sampled")
 
 
 def episode_digests(demos: Demonstrations) -> list[str]:
@@ -55,19 +55,28 @@ def episode_digests(demos: Demonstrations) -> list[str]:
     return digests
 
 
-def make_recipe(demos: Demonstrations) -> dict[str, Any]:
-    """The recipe of ``demos``: enough to rebuild and check them (a planner's demos only)."""
+def make_recipe(demos: Demonstrations, replay: str | None = None) -> dict[str, Any]:
+    """The recipe of ``demos``: enough to rebuild and check them. A planner's demos are
+    rebuilt by playing the planner again; any other expert's by replaying its recorded
+    actions, kept in the file ``replay`` beside the recipe (:func:`save_replay`)."""
     source = demos.metadata.get("source", {})
-    if source.get("kind") != "planner" or source.get("planner") not in PLANNERS:
+    if replay is None and (source.get("kind") != "planner"
+                           or source.get("planner") not in PLANNERS):
         raise UserError(f"only demos of a planner ({', '.join(PLANNERS)}) can be rebuilt "
-                        f"from a recipe, not {source}")
+                        f"from a recipe without a replay file, not {source}")
     meta = {k: v for k, v in demos.metadata.items() if k not in ("format", "version")}
     episodes = [{"length": n, "return": r, "terminated": t, "sha256": d}
                 for n, r, t, d in zip(demos.episode_lengths.tolist(),
                                       demos.episode_returns.tolist(),
                                       demos.episode_terminated.tolist(), episode_digests(demos))]
-    return {"format": RECIPE_FORMAT, "version": RECIPE_VERSION, "metadata": meta,
-            "episodes": episodes}
+    recipe = {"format": RECIPE_FORMAT, "version": RECIPE_VERSION, "metadata": meta,
+              "episodes": episodes}
+    return recipe if replay is None else {**recipe, "replay": replay}
+
+
+def save_replay(demos: Demonstrations, path: Path) -> None:
+    """The actions a replay recipe plays again (compressed; the frames come from the env)."""
+    np.savez_compressed(path, actions=demos.actions)
 
 
 def read_recipe(path: Path) -> dict[str, Any]:
@@ -87,23 +96,27 @@ def read_recipe(path: Path) -> dict[str, Any]:
     return recipe
 
 
-def build(recipe: dict[str, Any]) -> Demonstrations:
-    """Play the recipe's planner on its seeds and return the demos, checked against the
-    recipe episode by episode; :class:`UserError` (naming the first difference) if they
-    differ."""
+def build(recipe: dict[str, Any], folder: Path | None = None) -> Demonstrations:
+    """Play the recipe's planner on its seeds, or replay its recorded actions (the file
+    its ``replay`` names, in ``folder``), and return the demos, checked against the recipe
+    episode by episode; :class:`UserError` (naming the first difference) if they differ."""
     meta = recipe["metadata"]
     env_id, source = meta["env_id"], meta["source"]
-    planner = PLANNERS.get(source.get("planner", ""))
-    if source.get("kind") != "planner" or planner is None:
-        raise UserError(f"the {env_id} recipe names no planner bcgail has ({source}); restore "
-                        "the recipe from the bcgail package")
-    demos = planner(env_id, len(recipe["episodes"]), int(source["seed"]))
+    if recipe.get("replay") is not None:
+        demos = _replay(env_id, recipe, Path(folder or ".") / recipe["replay"])
+        again = f"`bcgail demos collect --expert {source.get('expert')} --env {env_id} --out FILE`"
+    else:
+        planner = PLANNERS.get(source.get("planner", ""))
+        if source.get("kind") != "planner" or planner is None:
+            raise UserError(f"the {env_id} recipe names no planner bcgail has ({source}); "
+                            "restore the recipe from the bcgail package")
+        demos = planner(env_id, len(recipe["episodes"]), int(source["seed"]))
+        again = f"`bcgail demos collect --planner {source['planner']} --env {env_id} --out FILE`"
     problem = _difference(demos, recipe)
     if problem:
         raise UserError(f"the {env_id} demonstrations rebuilt here differ from the shipped "
                         f"recipe ({problem}), so they are not kept; record your own with "
-                        f"`bcgail demos collect --planner {source['planner']} --env {env_id} "
-                        f"--out FILE` and pass --demos FILE")
+                        f"{again} and pass --demos FILE")
     anchors = {k: meta[k] for k in ANCHORS if k in meta}
     return dataclasses.replace(demos, metadata={**demos.metadata, **anchors})
 
@@ -115,11 +128,11 @@ def built_demos(recipe_path: Path, cache: Path) -> Path:
     if cache.is_file() and _cached_matches(cache, recipe):
         return cache
     env_id, n = recipe["metadata"]["env_id"], len(recipe["episodes"])
-    planner = recipe["metadata"]["source"].get("planner")
+    expert = ("recorded actions replayed" if recipe.get("replay") is not None
+              else f"the {recipe['metadata']['source'].get('planner')} expert")
     print(f"building the shipped {env_id} demonstrations from {recipe_path.name}: {n} "
-          f"episodes of the {planner} expert (about a minute; once, then kept in {cache})",
-          flush=True)
-    demos = build(recipe)
+          f"episodes of {expert} (about a minute; once, then kept in {cache})", flush=True)
+    demos = build(recipe, recipe_path.parent)
     # Two runs starting together may both build; each writes the same bytes atomically.
     try:
         save_demos(demos, cache)
@@ -165,6 +178,27 @@ def _cached_matches(path: Path, recipe: dict[str, Any]) -> bool:
     return (meta == {"format": FORMAT, "version": VERSION, **recipe["metadata"]}
             and lengths == [ep["length"] for ep in want]
             and returns == [ep["return"] for ep in want])
+
+
+def _replay(env_id: str, recipe: dict[str, Any], path: Path) -> Demonstrations:
+    """The recipe's episodes with its recorded actions played again on their seeds: the
+    env draws the frames (no network runs, so no CPU's float rounding can change an
+    action)."""
+    from bcgail.experts.collect import record_episodes
+
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            actions = npz["actions"]
+    except (OSError, KeyError, ValueError) as exc:
+        raise UserError(f"cannot read the recipe's actions {path} ({exc}); restore it from "
+                        "the bcgail package") from None
+    source = {k: v for k, v in recipe["metadata"]["source"].items() if k != "seed"}
+    rows = iter(actions)
+    # Past the recorded actions (a rebuild whose episode runs longer) it idles; the
+    # lengths then differ and the check refuses the build.
+    idle = np.zeros(actions.shape[1:], actions.dtype)
+    return record_episodes(env_id, lambda obs: next(rows, idle), len(recipe["episodes"]),
+                           int(recipe["metadata"]["source"]["seed"]), source)
 
 
 def _pursuit(env_id: str, episodes: int, seed: int) -> Demonstrations:
