@@ -15,7 +15,6 @@ collect --expert DIR` records its demonstrations, with mean actions, like any ex
 
 from __future__ import annotations
 
-import csv
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -31,6 +30,7 @@ from bcgail.envs.carracing.registry import ENV_ID
 from bcgail.evaluation import evaluate
 from bcgail.experts.dagger_settings import DaggerSettings
 from bcgail.experts.pursuit import PursuitDriver
+from bcgail.metrics import write_rows
 from bcgail.nets.agent import Agent
 from bcgail.utils.atomic import write_json_atomic
 
@@ -128,7 +128,7 @@ def distil_pursuit(out: str | Path, settings: DaggerSettings | None = None,
                   "val_loss": min(r["val_loss"] for r in fit),
                   "time_drive": t1 - t0, "time_fit": time.perf_counter() - t1}
         history.append(record)
-        _write_history(out / "dagger.csv", history)
+        write_rows(out / "dagger.csv", history, list(record))
         if on_round is not None:
             on_round(record)
     envs.close()
@@ -138,12 +138,3 @@ def distil_pursuit(out: str | Path, settings: DaggerSettings | None = None,
         "eval_returns": result.returns, "eval_episodes": s.eval_episodes,
         "eval_seed": s.eval_seed, "eval_deterministic": True})
     return agent
-
-
-def _write_history(path: Path, rows: list[dict[str, Any]]) -> None:
-    tmp = path.with_suffix(".tmp")
-    with open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    tmp.replace(path)
